@@ -1,0 +1,431 @@
+"""Plans, the output of every method (MODEL.md sections 5 and 6).
+
+A :class:`Plan` gives every UAV a closed, piecewise-linear, timed trajectory
+and lists the collection intervals. A :class:`StagePlan` is the paper's
+synchronised form (problem P2): a cyclic sequence of stages, each with every
+UAV's position, the served ``(uav, cp)`` pairs and the spanning tree that keeps
+the backhaul during the transition to the next stage. :meth:`StagePlan.to_plan`
+turns it into a timed plan with the same completion time.
+
+Reading a file that is not of this form, or that names a CP or UAV the
+instance does not have, raises :class:`~seamless.errors.UnreadableInput`.
+Whether a well-formed plan is *feasible* is the verifier's question
+(:mod:`seamless.verify`), not this module's.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from seamless.errors import UnreadableInput
+from seamless.instance import Instance
+from seamless.jsonio import integer, mapping, number, point, read_json, write_json
+
+__all__ = [
+    "Trajectory",
+    "Collection",
+    "Plan",
+    "Stage",
+    "StagePlan",
+    "PlanTimes",
+    "plan_times",
+    "plan_from_dict",
+    "stage_plan_from_dict",
+    "load_plan",
+    "save_plan",
+]
+
+ASSIGNMENTS = ("region", "joint")
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """A timed, piecewise-linear trajectory of one UAV.
+
+    Attributes
+    ----------
+    t
+        Knot times, ``(n,)``, starting at 0, never decreasing.
+    xy
+        Positions at the knots, ``(n, 2)``. Between knots the UAV moves in a
+        straight line at constant speed.
+    """
+
+    t: np.ndarray
+    xy: np.ndarray
+
+    def __post_init__(self) -> None:
+        t = np.array(self.t, dtype=float).reshape(-1)
+        xy = np.array(self.xy, dtype=float).reshape(-1, 2)
+        t.setflags(write=False)
+        xy.setflags(write=False)
+        object.__setattr__(self, "t", t)
+        object.__setattr__(self, "xy", xy)
+        if len(t) != len(xy):
+            raise UnreadableInput("t", len(t), f"{len(t)} times but {len(xy)} points")
+        if len(t) == 0:
+            raise UnreadableInput("t", [], "a trajectory needs at least one knot")
+
+    def position(self, time: float | np.ndarray) -> np.ndarray:
+        """Position at ``time`` (clamped to the first and last knot)."""
+        time = np.asarray(time, dtype=float)
+        if len(self.t) == 1:
+            return np.broadcast_to(self.xy[0], time.shape + (2,)).copy()
+        # np.interp takes the last knot of equal times from the right, the
+        # first from the left; either is a valid position at a jump-free knot.
+        x = np.interp(time, self.t, self.xy[:, 0])
+        y = np.interp(time, self.t, self.xy[:, 1])
+        return np.stack([x, y], axis=-1)
+
+
+@dataclass(frozen=True)
+class Collection:
+    """UAV ``uav`` collects the data of CP ``cp`` from ``start`` to ``end``."""
+
+    uav: int
+    cp: int
+    start: float
+    end: float
+
+
+@dataclass(frozen=True)
+class Plan:
+    """A timed plan (MODEL.md section 5).
+
+    Attributes
+    ----------
+    uavs
+        One trajectory per UAV.
+    collect
+        The collection intervals.
+    completion_time
+        The mission completion time ``T`` the plan claims.
+    method
+        Name of the method that made it.
+    assignment
+        ``"region"`` or ``"joint"``.
+    extra
+        Other fields of the file, kept and ignored.
+    """
+
+    uavs: tuple[Trajectory, ...]
+    collect: tuple[Collection, ...]
+    completion_time: float
+    method: str = "unknown"
+    assignment: str = "region"
+    extra: Mapping[str, Any] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON form of MODEL.md section 5."""
+        out: dict[str, Any] = dict(self.extra)
+        out.update(
+            method=self.method,
+            assignment=self.assignment,
+            uavs=[{"t": tr.t.tolist(), "xy": tr.xy.tolist()} for tr in self.uavs],
+            collect=[
+                {"uav": c.uav, "cp": c.cp, "start": c.start, "end": c.end} for c in self.collect
+            ],
+            completion_time=self.completion_time,
+        )
+        return out
+
+
+@dataclass(frozen=True)
+class Stage:
+    """One stage of a stage plan (MODEL.md section 6).
+
+    Attributes
+    ----------
+    xy
+        Every UAV's position ``q_{m,s}``, ``(M, 2)``.
+    serve
+        The served ``(uav, cp)`` pairs; empty for a motion-only stage.
+    tree
+        Edges ``(i, j)`` of the spanning tree kept in range during the
+        transition to the next stage; node 0 is the BS, node ``m + 1`` UAV ``m``.
+    """
+
+    xy: np.ndarray
+    serve: tuple[tuple[int, int], ...] = ()
+    tree: tuple[tuple[int, int], ...] = ()
+
+    def __post_init__(self) -> None:
+        xy = np.array(self.xy, dtype=float).reshape(-1, 2)
+        xy.setflags(write=False)
+        object.__setattr__(self, "xy", xy)
+        object.__setattr__(self, "serve", tuple((int(m), int(k)) for m, k in self.serve))
+        object.__setattr__(self, "tree", tuple((int(i), int(j)) for i, j in self.tree))
+
+
+@dataclass(frozen=True)
+class StagePlan:
+    """A synchronised stage plan, the paper's P2 (MODEL.md section 6).
+
+    Stage ``s`` lasts ``tau_s = max hover of its served CPs`` (0 for a
+    motion-only stage); every served pair starts collecting with the stage.
+    Then all UAVs fly straight to stage ``s + 1`` (cyclically), arriving
+    together after ``f_s = max_m ||q_{m,s+1} - q_{m,s}|| / v_max``.
+    ``T = sum tau_s + sum f_s``.
+    """
+
+    stages: tuple[Stage, ...]
+    method: str = "unknown"
+    assignment: str = "region"
+    extra: Mapping[str, Any] = field(default_factory=dict)
+
+    def hovers(self, instance: Instance) -> np.ndarray:
+        """``tau_s`` of every stage (eq. 25)."""
+        return np.array(
+            [max((instance.cps[k].hover for _, k in st.serve), default=0.0) for st in self.stages]
+        )
+
+    def flights(self, instance: Instance) -> np.ndarray:
+        """``f_s`` of every transition ``s -> s+1`` (eqs. 21-22), the last one closing."""
+        S = len(self.stages)
+        out = np.zeros(S)
+        for s in range(S):
+            a, b = self.stages[s].xy, self.stages[(s + 1) % S].xy
+            out[s] = float(np.max(np.linalg.norm(b - a, axis=1))) / instance.v_max if len(a) else 0.0
+        return out
+
+    def completion_time(self, instance: Instance) -> float:
+        """``T = sum tau_s + sum f_s``."""
+        return float(self.hovers(instance).sum() + self.flights(instance).sum())
+
+    def to_plan(self, instance: Instance) -> Plan:
+        """The timed plan of this stage plan, with the same completion time."""
+        M = instance.num_uavs
+        tau, fly = self.hovers(instance), self.flights(instance)
+        times: list[float] = []
+        points: list[list[np.ndarray]] = [[] for _ in range(M)]
+        collect: list[Collection] = []
+        now = 0.0
+
+        def knot(t: float, s: int) -> None:
+            if times and t == times[-1]:
+                return  # a zero-length hover or flight adds no knot
+            times.append(t)
+            for m in range(M):
+                points[m].append(self.stages[s].xy[m])
+
+        for s, st in enumerate(self.stages):
+            knot(now, s)
+            for m, k in st.serve:
+                collect.append(Collection(m, k, now, now + instance.cps[k].hover))
+            now += float(tau[s])
+            knot(now, s)
+            now += float(fly[s])
+        knot(now, 0)  # the closing flight ends where stage 1 starts (eq. 16)
+        uavs = tuple(
+            Trajectory(np.array(times), np.array(points[m]).reshape(-1, 2)) for m in range(M)
+        )
+        return Plan(
+            uavs=uavs,
+            collect=tuple(collect),
+            completion_time=now,
+            method=self.method,
+            assignment=self.assignment,
+            extra={"from_stage_plan": True, **dict(self.extra)},
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON form of MODEL.md section 6."""
+        out: dict[str, Any] = dict(self.extra)
+        out.update(
+            method=self.method,
+            assignment=self.assignment,
+            stages=[
+                {
+                    "xy": st.xy.tolist(),
+                    "serve": [list(p) for p in st.serve],
+                    "tree": [list(e) for e in st.tree],
+                }
+                for st in self.stages
+            ],
+        )
+        return out
+
+
+@dataclass(frozen=True)
+class PlanTimes:
+    """How a plan's completion time splits.
+
+    ``hover_time`` is the time during which some UAV collects (the measure of
+    the union of the collection intervals); ``flight_time`` is the rest.
+    """
+
+    completion_time: float
+    hover_time: float
+    flight_time: float
+
+
+def plan_times(plan: Plan) -> PlanTimes:
+    """Split a plan's completion time into collecting and other time."""
+    T = float(plan.uavs[0].t[-1]) if plan.uavs else 0.0
+    spans = sorted((c.start, c.end) for c in plan.collect if c.end > c.start)
+    busy, cur_a, cur_b = 0.0, None, None
+    for a, b in spans:
+        if cur_b is None or a > cur_b:
+            if cur_b is not None:
+                busy += cur_b - cur_a
+            cur_a, cur_b = a, b
+        else:
+            cur_b = max(cur_b, b)
+    if cur_b is not None:
+        busy += cur_b - cur_a
+    return PlanTimes(completion_time=T, hover_time=busy, flight_time=T - busy)
+
+
+# -- reading ----------------------------------------------------------------
+def _assignment(data: Mapping[str, Any]) -> str:
+    a = data.get("assignment", "region")
+    if a not in ASSIGNMENTS:
+        raise UnreadableInput("assignment", a, "expected 'region' or 'joint'")
+    return a
+
+
+def _uav(value: Any, field: str, instance: Instance) -> int:
+    m = integer(value, field, UnreadableInput)
+    if not 0 <= m < instance.num_uavs:
+        raise UnreadableInput(field, value, f"no such UAV; the instance has 0..{instance.num_uavs - 1}")
+    return m
+
+
+def _cp(value: Any, field: str, instance: Instance) -> int:
+    k = integer(value, field, UnreadableInput)
+    if not 0 <= k < instance.num_cps:
+        raise UnreadableInput(field, value, f"no such CP; the instance has 0..{instance.num_cps - 1}")
+    return k
+
+
+def _points(value: Any, field: str) -> np.ndarray:
+    if not isinstance(value, list):
+        raise UnreadableInput(field, value, "expected a list of points")
+    return np.array([point(p, f"{field}[{i}]", UnreadableInput) for i, p in enumerate(value)]).reshape(-1, 2)
+
+
+def plan_from_dict(data: Any, instance: Instance) -> Plan:
+    """Read a timed plan, checking its form against ``instance``."""
+    data = mapping(data, "plan", UnreadableInput)
+    if "uavs" not in data:
+        raise UnreadableInput("uavs", None, "a plan needs 'uavs' (or 'stages' for a stage plan)")
+    raw_uavs = data["uavs"]
+    if not isinstance(raw_uavs, list):
+        raise UnreadableInput("uavs", raw_uavs, "expected a list of trajectories")
+    if len(raw_uavs) != instance.num_uavs:
+        raise UnreadableInput(
+            "uavs", f"<{len(raw_uavs)} trajectories>", f"the instance has {instance.num_uavs} UAVs"
+        )
+    uavs = []
+    for m, raw in enumerate(raw_uavs):
+        raw = mapping(raw, f"uavs[{m}]", UnreadableInput)
+        if "t" not in raw or "xy" not in raw:
+            raise UnreadableInput(f"uavs[{m}]", dict(raw), "a trajectory needs 't' and 'xy'")
+        if not isinstance(raw["t"], list):
+            raise UnreadableInput(f"uavs[{m}].t", raw["t"], "expected a list of times")
+        t = np.array([number(x, f"uavs[{m}].t[{i}]", UnreadableInput) for i, x in enumerate(raw["t"])])
+        xy = _points(raw["xy"], f"uavs[{m}].xy")
+        if len(t) != len(xy):
+            raise UnreadableInput(f"uavs[{m}].t", f"<{len(t)} times>", f"but {len(xy)} points in xy")
+        if len(t) == 0:
+            raise UnreadableInput(f"uavs[{m}].t", [], "a trajectory needs at least one knot")
+        uavs.append(Trajectory(t, xy))
+    raw_collect = data.get("collect", [])
+    if not isinstance(raw_collect, list):
+        raise UnreadableInput("collect", raw_collect, "expected a list of intervals")
+    collect = []
+    for i, raw in enumerate(raw_collect):
+        raw = mapping(raw, f"collect[{i}]", UnreadableInput)
+        for key in ("uav", "cp", "start", "end"):
+            if key not in raw:
+                raise UnreadableInput(f"collect[{i}].{key}", None, "required field is missing")
+        start = number(raw["start"], f"collect[{i}].start", UnreadableInput)
+        end = number(raw["end"], f"collect[{i}].end", UnreadableInput)
+        if end < start:
+            raise UnreadableInput(f"collect[{i}].end", end, f"ends before it starts ({start})")
+        collect.append(
+            Collection(
+                _uav(raw["uav"], f"collect[{i}].uav", instance),
+                _cp(raw["cp"], f"collect[{i}].cp", instance),
+                start,
+                end,
+            )
+        )
+    if "completion_time" in data:
+        T = number(data["completion_time"], "completion_time", UnreadableInput)
+    else:
+        T = float(max(tr.t[-1] for tr in uavs))
+    known = ("method", "assignment", "uavs", "collect", "completion_time")
+    return Plan(
+        uavs=tuple(uavs),
+        collect=tuple(collect),
+        completion_time=T,
+        method=str(data.get("method", "unknown")),
+        assignment=_assignment(data),
+        extra={k: v for k, v in data.items() if k not in known},
+    )
+
+
+def stage_plan_from_dict(data: Any, instance: Instance) -> StagePlan:
+    """Read a stage plan, checking its form against ``instance``."""
+    data = mapping(data, "plan", UnreadableInput)
+    raw_stages = data.get("stages")
+    if not isinstance(raw_stages, list) or not raw_stages:
+        raise UnreadableInput("stages", raw_stages, "expected a non-empty list of stages")
+    M = instance.num_uavs
+    stages = []
+    for s, raw in enumerate(raw_stages):
+        raw = mapping(raw, f"stages[{s}]", UnreadableInput)
+        if "xy" not in raw:
+            raise UnreadableInput(f"stages[{s}].xy", None, "required field is missing")
+        xy = _points(raw["xy"], f"stages[{s}].xy")
+        if len(xy) != M:
+            raise UnreadableInput(f"stages[{s}].xy", f"<{len(xy)} points>", f"the instance has {M} UAVs")
+        serve = []
+        for i, pair in enumerate(raw.get("serve", [])):
+            if not isinstance(pair, (list, tuple)) or len(pair) != 2:
+                raise UnreadableInput(f"stages[{s}].serve[{i}]", pair, "expected [uav, cp]")
+            serve.append(
+                (
+                    _uav(pair[0], f"stages[{s}].serve[{i}][0]", instance),
+                    _cp(pair[1], f"stages[{s}].serve[{i}][1]", instance),
+                )
+            )
+        tree = []
+        for i, edge in enumerate(raw.get("tree", [])):
+            if not isinstance(edge, (list, tuple)) or len(edge) != 2:
+                raise UnreadableInput(f"stages[{s}].tree[{i}]", edge, "expected [node, node]")
+            a = integer(edge[0], f"stages[{s}].tree[{i}][0]", UnreadableInput)
+            b = integer(edge[1], f"stages[{s}].tree[{i}][1]", UnreadableInput)
+            for node in (a, b):
+                if not 0 <= node <= M:
+                    raise UnreadableInput(
+                        f"stages[{s}].tree[{i}]", edge, f"no such node; nodes are 0 (BS) to {M}"
+                    )
+            tree.append((a, b))
+        stages.append(Stage(xy=xy, serve=tuple(serve), tree=tuple(tree)))
+    known = ("method", "assignment", "stages", "completion_time")
+    return StagePlan(
+        stages=tuple(stages),
+        method=str(data.get("method", "unknown")),
+        assignment=_assignment(data),
+        extra={k: v for k, v in data.items() if k not in known},
+    )
+
+
+def load_plan(path: str | Path, instance: Instance) -> Plan | StagePlan:
+    """Read a timed plan or a stage plan file (told apart by ``stages``)."""
+    data = read_json(path, UnreadableInput)
+    if isinstance(data, Mapping) and "stages" in data:
+        return stage_plan_from_dict(data, instance)
+    return plan_from_dict(data, instance)
+
+
+def save_plan(plan: Plan | StagePlan, path: str | Path) -> None:
+    """Write a plan or stage plan file."""
+    write_json(plan.to_dict(), path)
