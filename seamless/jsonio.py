@@ -19,12 +19,12 @@ def read_json(path: str | Path, error: type[InputError] = InputError) -> Any:
     try:
         text = p.read_text()
     except OSError as exc:
-        raise error(str(p), "<file>", f"cannot read: {exc.strerror or exc}") from None
+        raise error("file", str(p), f"cannot read: {exc.strerror or exc}") from None
     try:
         return json.loads(text)
     except json.JSONDecodeError as exc:
         raise error(
-            str(p), "<file>", f"malformed JSON at line {exc.lineno} column {exc.colno}: {exc.msg}"
+            "file", str(p), f"malformed JSON at line {exc.lineno} column {exc.colno}: {exc.msg}"
         ) from None
 
 

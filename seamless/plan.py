@@ -34,6 +34,7 @@ __all__ = [
     "StagePlan",
     "PlanTimes",
     "plan_times",
+    "union_length",
     "plan_from_dict",
     "stage_plan_from_dict",
     "load_plan",
@@ -264,20 +265,23 @@ class PlanTimes:
     flight_time: float
 
 
-def plan_times(plan: Plan) -> PlanTimes:
-    """Split a plan's completion time into collecting and other time."""
-    T = float(plan.uavs[0].t[-1]) if plan.uavs else 0.0
-    spans = sorted((c.start, c.end) for c in plan.collect if c.end > c.start)
-    busy, cur_a, cur_b = 0.0, None, None
-    for a, b in spans:
+def union_length(spans: Sequence[tuple[float, float]]) -> float:
+    """Total length of the union of closed intervals ``(a, b)``."""
+    total, cur_a, cur_b = 0.0, 0.0, None
+    for a, b in sorted(spans):
         if cur_b is None or a > cur_b:
             if cur_b is not None:
-                busy += cur_b - cur_a
+                total += cur_b - cur_a
             cur_a, cur_b = a, b
         else:
             cur_b = max(cur_b, b)
-    if cur_b is not None:
-        busy += cur_b - cur_a
+    return total + (cur_b - cur_a if cur_b is not None else 0.0)
+
+
+def plan_times(plan: Plan) -> PlanTimes:
+    """Split a plan's completion time into collecting and other time."""
+    T = max(float(tr.t[-1]) for tr in plan.uavs)
+    busy = union_length([(c.start, c.end) for c in plan.collect if c.end > c.start])
     return PlanTimes(completion_time=T, hover_time=busy, flight_time=T - busy)
 
 

@@ -42,7 +42,7 @@ from typing import Any
 import numpy as np
 
 from seamless.instance import Instance
-from seamless.plan import Plan, StagePlan
+from seamless.plan import Plan, StagePlan, union_length
 
 __all__ = ["DIST_TOL", "TIME_TOL", "Violation", "Margins", "Report", "verify"]
 
@@ -236,18 +236,6 @@ def _check_speed(instance: Instance, plan: Plan, out: list[Violation]) -> float 
 
 
 # -- data -------------------------------------------------------------------
-def _union_length(spans: list[tuple[float, float]]) -> float:
-    total, cur_a, cur_b = 0.0, None, None
-    for a, b in sorted(spans):
-        if cur_b is None or a > cur_b:
-            if cur_b is not None:
-                total += cur_b - cur_a
-            cur_a, cur_b = a, b
-        else:
-            cur_b = max(cur_b, b)
-    return total + (cur_b - cur_a if cur_b is not None else 0.0)
-
-
 def _check_data(instance: Instance, plan: Plan, T: float, out: list[Violation]) -> float | None:
     spans: dict[int, list[tuple[float, float]]] = defaultdict(list)
     by_cp: dict[int, set[int]] = defaultdict(set)
@@ -297,7 +285,7 @@ def _check_data(instance: Instance, plan: Plan, T: float, out: list[Violation]) 
                     )
     margin = None
     for k, cp in enumerate(instance.cps):
-        got = _union_length(spans.get(k, []))
+        got = union_length(spans.get(k, []))
         surplus = got - cp.hover
         margin = surplus if margin is None else min(margin, surplus)
         if surplus < -TIME_TOL:
