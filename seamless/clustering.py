@@ -1,0 +1,246 @@
+"""SN clustering and CP placement (paper Algorithm 1, MODEL.md section 3).
+
+Start at ``K = ceil(N / N_th)``; cluster the SNs; if some SN lies farther
+than ``r_G2U`` from its cluster's centroid or some cluster holds more than
+``N_th`` SNs, set ``K = K + 1`` and cluster again. The centroids are the
+collection points (CPs).
+
+Two clustering methods, chosen by ``ScenarioParams.clustering``:
+
+``"kmeans"``
+    Algorithm 1 literally: scikit-learn's ``KMeans`` with k-means++ seeding.
+    ``n_init = 10`` restarts (the lowest-inertia one is kept). scikit-learn's
+    own default for k-means++ is a single run (``"auto"``); ten restarts cost
+    a few tens of milliseconds at ``N = 1000`` and make the clustering, and so
+    the K at which Algorithm 1 stops, far less dependent on one unlucky
+    seeding.
+``"balanced"``
+    Size-constrained K-means, one reading of the paper's clusters "with
+    approximately equal load": Lloyd's iteration in which every assignment
+    step is the exact capacitated assignment (at most ``N_th`` SNs per
+    cluster, least total squared distance; a rectangular assignment problem
+    with every centroid replicated ``N_th`` times, solved by
+    ``scipy.optimize.linear_sum_assignment``), started from the ``"kmeans"``
+    solution for the same ``K`` and seed. Each step lowers the K-means
+    objective, so the iteration stops (at the latest after
+    ``BALANCED_MAX_ITER`` steps) when the labels repeat. The growth rule in
+    ``K`` is the same; the size limit then always holds, the radius may still
+    fail.
+
+The CP of a cluster is the mean of its SNs (recomputed from the labels, so
+that it is exactly the centroid of the returned clusters). Clusters left
+empty by the clusterer (only possible with coincident SNs) are dropped.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+from scipy.spatial.distance import cdist
+from sklearn.cluster import KMeans
+from threadpoolctl import threadpool_limits
+
+from seamless.channel import hover_time
+from seamless.errors import InputError
+from seamless.scenario import CLUSTERING_METHODS, Scenario
+
+__all__ = ["Clustering", "cluster_sns", "KMEANS_N_INIT", "BALANCED_MAX_ITER"]
+
+#: Restarts of k-means++ per K for ``method="kmeans"``.
+KMEANS_N_INIT = 10
+#: Most capacitated Lloyd iterations per K for ``method="balanced"``.
+BALANCED_MAX_ITER = 100
+
+
+@dataclass(frozen=True, eq=False)
+class Clustering:
+    """The result of Algorithm 1.
+
+    Attributes
+    ----------
+    labels
+        Cluster of every SN, shape ``(N,)``, values in ``0..K-1``.
+    centroids
+        CP positions ``p_k``, shape ``(K, 2)`` (m).
+    hover
+        Hover time ``T_k^h`` of eq. (5) at every CP, shape ``(K,)`` (s).
+    sizes
+        Number of SNs of every cluster, shape ``(K,)``.
+    k_initial
+        The starting ``K = ceil(N / N_th)``.
+    num_rounds
+        How many values of ``K`` were tried (1 when ``k_initial`` sufficed).
+    d_max
+        Largest SN-to-centroid distance (m), ``<= r_G2U``.
+    n_max
+        Largest cluster size, ``<= N_th``.
+    method
+        ``"kmeans"`` or ``"balanced"``.
+    """
+
+    labels: np.ndarray
+    centroids: np.ndarray
+    hover: np.ndarray
+    sizes: np.ndarray
+    k_initial: int
+    num_rounds: int
+    d_max: float
+    n_max: int
+    method: str
+
+    def __post_init__(self) -> None:
+        for name in ("labels", "centroids", "hover", "sizes"):
+            arr = np.array(getattr(self, name), copy=True)
+            arr.setflags(write=False)
+            object.__setattr__(self, name, arr)
+
+    @property
+    def k(self) -> int:
+        """Number ``K`` of clusters (CPs)."""
+        return len(self.centroids)
+
+
+def _fit_kmeans(xy: np.ndarray, k: int, seed: int | None) -> KMeans:
+    model = KMeans(n_clusters=k, init="k-means++", n_init=KMEANS_N_INIT, random_state=seed)
+    # One OpenMP thread: at these sizes it is as fast as several, and on a
+    # loaded machine scikit-learn's threads oversubscribe the cores and one
+    # fit can take a hundred times longer.
+    with threadpool_limits(limits=1, user_api="openmp"), warnings.catch_warnings():
+        # Coincident SNs: fewer distinct points than K. Empty clusters are dropped later.
+        warnings.filterwarnings("ignore", message="Number of distinct clusters")
+        model.fit(xy)
+    return model
+
+
+def _kmeans(xy: np.ndarray, k: int, seed: int | None) -> np.ndarray:
+    return np.asarray(_fit_kmeans(xy, k, seed).labels_)
+
+
+def _capacitated_assignment(xy: np.ndarray, centroids: np.ndarray, cap: int) -> np.ndarray:
+    """Labels minimising the total squared distance with at most ``cap`` per cluster.
+
+    Solved exactly as a rectangular assignment problem: every centroid is
+    replicated ``cap`` times (``scipy.optimize.linear_sum_assignment``).
+    When the nearest-centroid labels already respect the capacity they are
+    optimal and returned directly.
+    """
+    d2 = cdist(xy, centroids, "sqeuclidean")
+    nearest = d2.argmin(axis=1)
+    if np.bincount(nearest, minlength=len(centroids)).max() <= cap:
+        return nearest
+    _, cols = linear_sum_assignment(np.repeat(d2, cap, axis=1))
+    return cols // cap
+
+
+def _balanced(xy: np.ndarray, k: int, cap: int, seed: int | None) -> np.ndarray:
+    """Size-constrained Lloyd iteration started from the K-means++ solution."""
+    centroids = _fit_kmeans(xy, k, seed).cluster_centers_
+    labels = _capacitated_assignment(xy, centroids, cap)
+    for _ in range(BALANCED_MAX_ITER):
+        sums = np.zeros_like(centroids)
+        np.add.at(sums, labels, xy)
+        counts = np.bincount(labels, minlength=k)
+        filled = counts > 0
+        centroids = centroids.copy()
+        centroids[filled] = sums[filled] / counts[filled, None]
+        new = _capacitated_assignment(xy, centroids, cap)
+        if np.array_equal(new, labels):
+            break
+        labels = new
+    return labels
+
+
+def _compact(labels: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Renumber labels to ``0..K'-1`` dropping empty clusters; returns labels, sizes."""
+    used, inverse, sizes = np.unique(labels, return_inverse=True, return_counts=True)
+    return inverse.astype(np.int64), sizes.astype(np.int64)
+
+
+def cluster_sns(
+    scenario: Scenario,
+    r_g2u: float,
+    seed: int | None = None,
+    max_k: int | None = None,
+    *,
+    method: str | None = None,
+) -> Clustering:
+    """Cluster the SNs and place the CPs by Algorithm 1.
+
+    Parameters
+    ----------
+    scenario
+        The SNs and parameters (``n_th``, ``clustering``, channel).
+    r_g2u
+        Ground coverage radius (m), e.g. :func:`seamless.channel.r_g2u`.
+    seed
+        Seed of the clusterer (``random_state``) for every ``K``; default
+        ``scenario.seed``. The same seed gives the same clustering.
+    max_k
+        Largest ``K`` to try; default ``N`` (at ``K = N`` every SN is its own
+        cluster, so with ``max_k = N`` the loop can only fail when coincident
+        SNs exceed ``N_th``).
+    method
+        ``"kmeans"`` or ``"balanced"``; default ``scenario.params.clustering``.
+
+    Returns
+    -------
+    Clustering
+        Every SN within ``r_g2u`` of its CP, every cluster of at most
+        ``n_th`` SNs.
+
+    Raises
+    ------
+    InputError
+        On a bad ``r_g2u``, ``max_k`` or ``method``, or when no ``K`` up to
+        the cap meets both limits.
+    """
+    params = scenario.params
+    method = params.clustering if method is None else method
+    if method not in CLUSTERING_METHODS:
+        raise InputError("method", method,
+                         f"unknown clustering method; known: {', '.join(CLUSTERING_METHODS)}")
+    if isinstance(r_g2u, bool) or not isinstance(r_g2u, (int, float)) or not r_g2u > 0:
+        raise InputError("r_g2u", r_g2u, "must be a number > 0")
+    seed = scenario.seed if seed is None else seed
+    xy = np.asarray(scenario.sns_xy, dtype=float)
+    n = len(xy)
+    cap = n if max_k is None else max_k
+    if isinstance(cap, bool) or not isinstance(cap, int) or cap < 1:
+        raise InputError("max_k", max_k, "must be an integer >= 1")
+    cap = min(cap, n)
+    k_initial = math.ceil(n / params.n_th)
+    if k_initial > cap:
+        raise InputError("max_k", max_k,
+                         f"below the starting K = ceil(N / n_th) = {k_initial}")
+
+    rounds = 0
+    for k in range(k_initial, cap + 1):
+        rounds += 1
+        if method == "kmeans":
+            raw = _kmeans(xy, k, seed)
+        else:
+            raw = _balanced(xy, k, params.n_th, seed)
+        labels, sizes = _compact(raw)
+        centroids = np.zeros((len(sizes), 2))
+        np.add.at(centroids, labels, xy)
+        centroids /= sizes[:, None]
+        dist = np.hypot(*(xy - centroids[labels]).T)
+        d_max = float(dist.max())
+        n_max = int(sizes.max())
+        if d_max <= r_g2u and n_max <= params.n_th:
+            hover = np.array([
+                hover_time(xy[labels == j], scenario.sns_bits[labels == j], centroids[j], params)
+                for j in range(len(sizes))
+            ])
+            return Clustering(labels, centroids, hover, sizes, k_initial, rounds,
+                              d_max, n_max, method)
+    raise InputError(
+        "max_k", max_k if max_k is not None else n,
+        f"no K in [{k_initial}, {cap}] puts every SN within r_g2u = {r_g2u:.3f} m of its "
+        f"centroid with at most n_th = {params.n_th} SNs per cluster "
+        f"(last K: d_max = {d_max:.3f} m, n_max = {n_max})",
+    )
