@@ -92,10 +92,6 @@ class Instance:
         for k, cp in enumerate(self.cps):
             if not cp.hover >= 0:
                 raise InputError(f"cps[{k}].hover", cp.hover, "must be non-negative")
-            if not 0 <= cp.uav < self.num_uavs:
-                raise InputError(
-                    f"cps[{k}].uav", cp.uav, f"no such UAV; UAVs are 0..{self.num_uavs - 1}"
-                )
             d = float(np.hypot(cp.xy[0] - self.bs[0], cp.xy[1] - self.bs[1]))
             if d > outer + 1e-9:
                 raise InputError(
@@ -103,6 +99,10 @@ class Instance:
                     list(cp.xy),
                     f"{d:.3f} m from the BS, beyond the reach {outer:.3f} m of the region "
                     f"rings of {self.num_uavs} UAVs (r_u2b + (num_uavs - 1) r_u2u)",
+                )
+            if not 0 <= cp.uav < self.num_uavs:
+                raise InputError(
+                    f"cps[{k}].uav", cp.uav, f"no such UAV; UAVs are 0..{self.num_uavs - 1}"
                 )
 
     # -- derived data -------------------------------------------------------
