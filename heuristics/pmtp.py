@@ -47,6 +47,7 @@ from seamless.plan import Stage, StagePlan
 __all__ = ["plan_pmtp"]
 
 EPS = 1e-9
+EDGE_CANDIDATES = 8  # (P3) is solved on the edges of n's path nearest the CP, for speed
 
 
 @dataclass
@@ -64,6 +65,7 @@ class _Planner:
         self.tours = tours
         self.A = A
         self.bs = np.asarray(inst.bs, dtype=float)
+        self.xy = inst.cp_xy
         self.reach = [inst.r_u2b + j * inst.r_u2u for j in range(inst.num_uavs)]
         self.planned: list[int] = []
         self.stages: list[_Stage] = []
@@ -96,7 +98,7 @@ class _Planner:
     # -- Algorithm 2 --------------------------------------------------------------
     def run(self) -> list[_Stage]:
         inst, A = self.inst, self.A
-        self.stages = [_Stage({A: inst.cp_xy[k].copy()}, [(A, k)]) for k in self.tours[A]]
+        self.stages = [_Stage({A: self.xy[k].copy()}, [(A, k)]) for k in self.tours[A]]
         if not self.stages:  # no CP at all: one stage, nothing served
             self.stages = [_Stage({A: self._park(A)})]
         self.planned = [A]
@@ -119,7 +121,7 @@ class _Planner:
         inst = self.inst
         matched = self.match(m, n)
         for s, k in matched:
-            self.stages[s].pos[m] = inst.cp_xy[k].copy()
+            self.stages[s].pos[m] = self.xy[k].copy()
             self.stages[s].serve.append((m, k))
         # anchors are remembered by identity: stage indices shift as stages are inserted
         anchors = {id(self.stages[s]) for s, _ in matched}
@@ -138,7 +140,7 @@ class _Planner:
             _, kind, s, new, k = best
             if kind == "join":
                 st = self.stages[s]
-                st.pos[m] = inst.cp_xy[k].copy()
+                st.pos[m] = self.xy[k].copy()
                 st.serve.append((m, k))
                 anchors.add(id(st))
                 counts["joined"] += 1
@@ -190,14 +192,14 @@ class _Planner:
         range); ``insert``: a new stage with ``n`` at the (P3) waypoint.
         """
         inst = self.inst
-        p_k = inst.cp_xy[k]
+        p_k = self.xy[k]
         hover = inst.cps[k].hover
         S = len(self.stages)
         for s, st in enumerate(self.stages):
             if m not in st.pos and feasible(p_k, self.sets_for(m, st, n)):
                 cost = max(0.0, hover - st.tau(inst)) + self._lag(pts, cum[s], p_k, total) / inst.v_max
                 yield cost, "join", s, None
-        for s in range(S):
+        for s in self._nearest_edges(n, p_k):
             a, b = self.stages[s], self.stages[(s + 1) % S]
             key = (k, id(a), id(b))
             if key not in self._edge_cache:
@@ -224,14 +226,14 @@ class _Planner:
                 continue
             sets = self.sets_for(m, st, n)
             for k in self.tours[m]:
-                if inst.cps[k].hover <= tau + EPS and feasible(inst.cp_xy[k], sets):
+                if inst.cps[k].hover <= tau + EPS and feasible(self.xy[k], sets):
                     cands.append((s, k))
         if not cands:
             return []
         hov = np.array([inst.cps[k].hover for _, k in cands])
         best = hov.copy()
         parent = np.full(len(cands), -1)
-        xy = inst.cp_xy
+        xy = self.xy
         for i, (si, ki) in enumerate(cands):
             for j in range(i):
                 sj, kj = cands[j]
@@ -261,6 +263,16 @@ class _Planner:
         return out
 
     # -- step 3: new waypoints (P3) and insertion ---------------------------------
+    def _nearest_edges(self, n: int, p: np.ndarray) -> np.ndarray:
+        """The ``EDGE_CANDIDATES`` edges of ``n``'s path nearest ``p`` (where (P3) is tried)."""
+        a = np.array([st.pos[n] for st in self.stages])
+        b = np.roll(a, -1, axis=0)
+        d = b - a
+        L2 = np.einsum("ij,ij->i", d, d)
+        t = np.clip(np.einsum("ij,ij->i", p - a, d) / np.where(L2 > 0, L2, 1.0), 0.0, 1.0)
+        dist = np.hypot(*(a + t[:, None] * d - p).T)
+        return np.argsort(dist, kind="stable")[:EDGE_CANDIDATES]
+
     def _edge(self, m: int, n: int, k: int, a: _Stage, b: _Stage):
         """A new stage for CP ``k`` between ``a`` and ``b`` (P3).
 
@@ -269,7 +281,7 @@ class _Planner:
         waypoint is possible there.
         """
         inst = self.inst
-        p_k = inst.cp_xy[k]
+        p_k = self.xy[k]
         sets = [Annulus(tuple(p_k), inst.d_safe, inst.r_u2u), Annulus(tuple(self.bs), 0.0, self.reach[n])]
         sol = least_detour_point(a.pos[n], b.pos[n], sets)
         if sol is None:

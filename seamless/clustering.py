@@ -104,8 +104,8 @@ class Clustering:
         return len(self.centroids)
 
 
-def _fit_kmeans(xy: np.ndarray, k: int, seed: int | None) -> KMeans:
-    model = KMeans(n_clusters=k, init="k-means++", n_init=KMEANS_N_INIT, random_state=seed)
+def _fit_kmeans(xy: np.ndarray, k: int, seed: int | None, n_init: int = KMEANS_N_INIT) -> KMeans:
+    model = KMeans(n_clusters=k, init="k-means++", n_init=n_init, random_state=seed)
     # One OpenMP thread: at these sizes it is as fast as several, and on a
     # loaded machine scikit-learn's threads oversubscribe the cores and one
     # fit can take a hundred times longer.
@@ -116,8 +116,8 @@ def _fit_kmeans(xy: np.ndarray, k: int, seed: int | None) -> KMeans:
     return model
 
 
-def _kmeans(xy: np.ndarray, k: int, seed: int | None) -> np.ndarray:
-    return np.asarray(_fit_kmeans(xy, k, seed).labels_)
+def _kmeans(xy: np.ndarray, k: int, seed: int | None, n_init: int = KMEANS_N_INIT) -> np.ndarray:
+    return np.asarray(_fit_kmeans(xy, k, seed, n_init).labels_)
 
 
 def _capacitated_assignment(xy: np.ndarray, centroids: np.ndarray, cap: int) -> np.ndarray:
@@ -136,9 +136,9 @@ def _capacitated_assignment(xy: np.ndarray, centroids: np.ndarray, cap: int) -> 
     return cols // cap
 
 
-def _balanced(xy: np.ndarray, k: int, cap: int, seed: int | None) -> np.ndarray:
+def _balanced(xy: np.ndarray, k: int, cap: int, seed: int | None, n_init: int = KMEANS_N_INIT) -> np.ndarray:
     """Size-constrained Lloyd iteration started from the K-means++ solution."""
-    centroids = _fit_kmeans(xy, k, seed).cluster_centers_
+    centroids = _fit_kmeans(xy, k, seed, n_init).cluster_centers_
     labels = _capacitated_assignment(xy, centroids, cap)
     for _ in range(BALANCED_MAX_ITER):
         sums = np.zeros_like(centroids)
@@ -221,9 +221,9 @@ def cluster_sns(
     for k in range(k_initial, cap + 1):
         rounds += 1
         if method == "kmeans":
-            raw = _kmeans(xy, k, seed)
+            raw = _kmeans(xy, k, seed, params.kmeans_n_init)
         else:
-            raw = _balanced(xy, k, params.n_th, seed)
+            raw = _balanced(xy, k, params.n_th, seed, params.kmeans_n_init)
         labels, sizes = _compact(raw)
         centroids = np.zeros((len(sizes), 2))
         np.add.at(centroids, labels, xy)

@@ -45,7 +45,7 @@ __all__ = [
 CLUSTERING_METHODS: tuple[str, ...] = ("kmeans", "balanced")
 
 # Field kinds, used by validation and by the JSON reader.
-_INT_FIELDS = ("num_sns", "n_th")
+_INT_FIELDS = ("num_sns", "n_th", "kmeans_n_init")
 _POINT_FIELDS = ("bs",)
 _STR_FIELDS = ("clustering",)
 
@@ -107,6 +107,9 @@ class ScenarioParams:
         SN clustering method: ``"kmeans"`` (Algorithm 1 literally) or
         ``"balanced"`` (size-constrained K-means, see
         :mod:`seamless.clustering`).
+    kmeans_n_init
+        Restarts of k-means++ for every ``K`` (the least-inertia one is kept).
+        Not in the paper; scikit-learn's own default is 1.
 
     Raises
     ------
@@ -138,6 +141,7 @@ class ScenarioParams:
     beta_0_db: float = -40.0
     bs: tuple[float, float] = (0.0, 0.0)
     clustering: str = "kmeans"
+    kmeans_n_init: int = 10
 
     def __post_init__(self) -> None:
         # Types first (normalising ints, floats and the BS point), then ranges.
@@ -159,7 +163,7 @@ class ScenarioParams:
         for name in positive:
             if getattr(self, name) <= 0:
                 raise InputError(name, getattr(self, name), "must be > 0")
-        for name in ("num_sns", "n_th"):
+        for name in ("num_sns", "n_th", "kmeans_n_init"):
             if getattr(self, name) < 1:
                 raise InputError(name, getattr(self, name), "must be >= 1")
         for name, why in (("a", "the LoS probability"), ("b", "the LoS probability"),
