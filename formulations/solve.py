@@ -1,0 +1,465 @@
+"""Solving the stage MILP with HiGHS, and the certified sandwich (MODEL.md section 8).
+
+:func:`solve_milp` builds one variant, solves it with HiGHS through Pyomo's
+current solver interface (``pyomo.contrib.solver``), and reads back its status,
+incumbent, dual bound, nodes and the incumbent's stage plan. A solve stopped
+by its time limit still returns whatever it had.
+
+:func:`solve_stage_milp` is what ``seamless solve --formulation stage-milp``
+runs. It solves the lower variant (its dual bound, with ``T_low`` in region
+mode, is the certified lower bound) and the upper variant (its plans keep the
+exact ranges and speed), optionally refines both structures with exact norms,
+and takes the best *verified* plan among them and the heuristic plans that fit
+the model as the upper bound:
+
+    *certified, for the stage model with at most S_max stages (with or without
+    motion-only stages, as stated) and one tree per transition*:
+    ``lower = max(T_low, dual bound of the lower variant)`` (region; the dual
+    bound alone in joint mode), ``upper`` = best verified completion time,
+    ``gap = (upper - lower) / upper``.
+
+A plan that breaks ``d_safe`` mid-transition is repaired by splitting the
+transition (:mod:`heuristics.repair`); if repair fails it is not counted, and
+the result says which happened to every candidate.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass, field, replace
+from typing import Any
+
+import numpy as np
+import pyomo.environ as pyo
+from pyomo.contrib.solver.common.factory import SolverFactory
+from pyomo.contrib.solver.common.results import TerminationCondition
+
+from formulations.stage_milp import MilpOptions, StageModel, build_stage_milp
+from heuristics.base import PlanningError
+from seamless.errors import InputError
+from seamless.instance import Instance
+from seamless.plan import Stage, StagePlan
+from seamless.verify import verify
+
+__all__ = ["MilpRun", "Candidate", "SolveResult", "solve_milp", "solve_stage_milp", "stage_plan_from_model"]
+
+
+@dataclass(frozen=True)
+class MilpRun:
+    """One HiGHS solve of one variant."""
+
+    variant: str
+    status: str
+    objective: float | None  # the incumbent's model objective
+    bound: float | None  # HiGHS's dual bound
+    nodes: int | None
+    wall_s: float
+    build_s: float
+    stage_plan: StagePlan | None
+    proven_optimal: bool
+    num_vars: int
+    num_binaries: int
+    num_constraints: int
+
+    @property
+    def gap(self) -> float | None:
+        if self.objective is None or self.bound is None or self.objective <= 0:
+            return None
+        return (self.objective - self.bound) / self.objective
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """A plan offered for the upper bound, and what became of it."""
+
+    source: str
+    completion_time: float | None  # exact, after repair if any; None if not counted
+    counted: bool
+    note: str
+
+
+@dataclass(frozen=True)
+class SolveResult:
+    """The certified sandwich of one instance."""
+
+    status: str
+    lower_bound: float | None
+    upper_bound: float | None
+    gap: float | None
+    t_low: float | None
+    plan: StagePlan | None
+    plan_source: str | None
+    runs: tuple[MilpRun, ...]
+    candidates: tuple[Candidate, ...]
+    wall_s: float
+    options: Mapping[str, Any]
+    notes: tuple[str, ...] = ()
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "status": self.status,
+            "lower_bound": self.lower_bound,
+            "upper_bound": self.upper_bound,
+            "gap": self.gap,
+            "t_low": self.t_low,
+            "plan_source": self.plan_source,
+            "wall_s": self.wall_s,
+            "options": dict(self.options),
+            "runs": [
+                {k: v for k, v in asdict(r).items() if k != "stage_plan"} | {"gap": r.gap} for r in self.runs
+            ],
+            "candidates": [asdict(c) for c in self.candidates],
+            "notes": list(self.notes),
+            "certificate": (
+                "for the stage model with at most {S} stages ({mo} motion-only stages) and one tree per "
+                "transition; lower = {lo}; upper = best verified plan".format(
+                    S=self.options.get("stages"),
+                    mo="with" if self.options.get("motion_only") else "without",
+                    lo="max(T_low, dual bound of the lower variant)" if self.options.get("assignment") == "region"
+                    else "dual bound of the lower variant",
+                )
+            ),
+        }
+
+
+# -- one MILP solve -----------------------------------------------------------------
+def _count(model: pyo.ConcreteModel) -> tuple[int, int, int]:
+    vars_ = list(model.component_data_objects(pyo.Var, active=True))
+    nb = sum(1 for v in vars_ if v.is_binary())
+    nc = sum(1 for _ in model.component_data_objects(pyo.Constraint, active=True))
+    return len(vars_), nb, nc
+
+
+def _tree_from(active: list[tuple[int, int]], M: int) -> tuple[tuple[int, int], ...] | None:
+    """A BFS spanning tree from the BS over the switched-on edges, or ``None``."""
+    adj: dict[int, list[int]] = {}
+    for i, j in active:
+        adj.setdefault(i, []).append(j)
+        adj.setdefault(j, []).append(i)
+    seen, order, tree = {0}, [0], []
+    for n in order:
+        for c in sorted(adj.get(n, [])):
+            if c not in seen:
+                seen.add(c)
+                order.append(c)
+                tree.append((n, c))
+    return tuple(tree) if len(seen) == M + 1 else None
+
+
+def stage_plan_from_model(sm: StageModel, method: str) -> StagePlan | None:
+    """The stage plan of the loaded solution; slots that change nothing are dropped."""
+    m_, inst, S = sm.model, sm.instance, sm.num_stages
+    M = inst.num_uavs
+    stages = []
+    for s in range(S):
+        xy = np.array([[pyo.value(m_.q[m, s, 0]), pyo.value(m_.q[m, s, 1])] for m in range(M)])
+        serve = tuple(sorted((m, k) for (m, k) in m_.Y if pyo.value(m_.y[m, k, s]) > 0.5))
+        for m, k in serve:  # exactly at the CP: the solver meets equalities only to its tolerance
+            xy[m] = inst.cp_xy[k]
+        tree = _tree_from([e for e in m_.E if pyo.value(m_.a[e, s]) > 0.5], M)
+        if tree is None:
+            return None
+        stages.append(Stage(xy, serve, tree))
+    keep = [st for i, st in enumerate(stages)
+            if st.serve or not np.allclose(st.xy, stages[i - 1].xy, atol=1e-6)]
+    keep = keep or stages[:1]
+    return StagePlan(tuple(keep), method=method, assignment=sm.options.assignment)
+
+
+def _warm_start(opt, sm: StageModel, plan: StagePlan) -> bool:
+    """Give HiGHS the plan as a MIP start; ``False`` if it does not fit the model.
+
+    Uses the persistent interface's column map (``_pyomo_var_to_solver_var_map``)
+    to hand a full primal vector to ``Highs.setSolution``.
+    """
+    import highspy
+
+    m_, inst, S = sm.model, sm.instance, sm.num_stages
+    if len(plan.stages) > S:
+        return False
+    M = inst.num_uavs
+    stages = list(plan.stages) + [Stage(plan.stages[-1].xy, (), plan.stages[-1].tree)] * (S - len(plan.stages))
+    k0 = next((s for s, st in enumerate(stages) if any(k == 0 for _, k in st.serve)), 0)
+    stages = stages[k0:] + stages[:k0]  # the symmetry breaking puts CP 0 in slot 0
+    for v in m_.component_data_objects(pyo.Var):
+        v.set_value(0.0, skip_validation=True)
+    tau = StagePlan(tuple(stages)).hovers(inst)
+    fly = StagePlan(tuple(stages)).flights(inst)
+    for s, st in enumerate(stages):
+        for m in range(M):
+            for c in range(2):
+                m_.q[m, s, c].set_value(float(st.xy[m, c]), skip_validation=True)
+        for m, k in st.serve:
+            if (m, k) not in m_.Y:
+                return False
+            m_.y[m, k, s].set_value(1.0)
+        for m in range(M):
+            served = [k for mm, k in st.serve if mm == m]
+            base = inst.cp_xy[served[0]] if served else np.zeros(2)
+            for c in range(2):
+                m_.w[m, s, c].set_value(float(st.xy[m, c] - base[c]), skip_validation=True)
+        m_.tau[s].set_value(float(tau[s]), skip_validation=True)
+        m_.f[s].set_value(float(fly[s]) / sm.options.shrink, skip_validation=True)
+        edges = {tuple(sorted(e)) for e in st.tree}
+        for e in m_.E:
+            m_.a[e, s].set_value(1.0 if e in edges else 0.0)
+        # route the flows along the tree
+        children: dict[int, list[int]] = {}
+        for i, j in edges:
+            children.setdefault(i, []).append(j)
+            children.setdefault(j, []).append(i)
+        parent = {0: None}
+        order = [0]
+        for n in order:
+            for c in children.get(n, []):
+                if c not in parent:
+                    parent[c] = n
+                    order.append(c)
+        if len(parent) != M + 1:
+            return False
+        for o in range(M):
+            node = o + 1
+            while parent[node] is not None:
+                p = parent[node]
+                if sm.options.flow == "multi":
+                    m_.g[o, p, node, s].set_value(1.0)
+                else:
+                    m_.g[p, node, s].set_value(pyo.value(m_.g[p, node, s]) + 1.0)
+                node = p
+        if hasattr(m_, "used"):
+            m_.used[s].set_value(1.0 if st.serve else 0.0)
+    opt.set_instance(m_)
+    vmap = opt._pyomo_var_to_solver_var_map
+    col = [0.0] * len(vmap)
+    for v in m_.component_data_objects(pyo.Var):
+        idx = vmap.get(id(v))
+        if idx is not None:
+            col[idx] = float(v.value if v.value is not None else 0.0)
+    sol = highspy.HighsSolution()
+    sol.col_value = col
+    sol.value_valid = True
+    opt._solver_model.setSolution(sol)
+    return True
+
+
+def solve_milp(instance: Instance, options: MilpOptions, *, time_limit: float | None = None,
+               gap: float | None = None, threads: int | None = None,
+               warm_start: StagePlan | None = None, mps_path: str | None = None) -> tuple[MilpRun, list[str]]:
+    """Build and solve one variant with HiGHS; returns the run and notes."""
+    notes: list[str] = []
+    t0 = time.perf_counter()
+    sm = build_stage_milp(instance, options)
+    notes.extend(sm.notes)
+    build_s = time.perf_counter() - t0
+    if mps_path is not None:
+        sm.model.write(str(mps_path), format="mps", io_options={"symbolic_solver_labels": False})
+    nv, nb, nc = _count(sm.model)
+    opt = SolverFactory("highs")
+    if warm_start is not None:
+        if not _warm_start(opt, sm, warm_start):
+            notes.append(f"warm start from {warm_start.method} does not fit this model; not used")
+        else:
+            notes.append(f"warm-started from {warm_start.method}")
+    t1 = time.perf_counter()
+    res = opt.solve(
+        sm.model,
+        time_limit=time_limit,
+        rel_gap=0.0 if gap is None else gap,
+        abs_gap=1e-9 if gap is None else None,
+        threads=threads,
+        load_solutions=False,
+        raise_exception_on_nonoptimal_result=False,
+    )
+    wall = time.perf_counter() - t1
+    tc = res.termination_condition
+    plan = None
+    if res.incumbent_objective is not None:
+        res.solution_loader.load_vars()
+        plan = stage_plan_from_model(sm, f"stage-milp-{options.variant}")
+    nodes = getattr(res.extra_info, "mip_node_count", None)
+    proven = tc == TerminationCondition.convergenceCriteriaSatisfied and (gap is None or gap == 0)
+    bound = res.objective_bound
+    if tc == TerminationCondition.provenInfeasible:
+        bound = math.inf
+    run = MilpRun(
+        variant=options.variant,
+        status=tc.name,
+        objective=res.incumbent_objective,
+        bound=None if bound is None else float(bound),
+        nodes=None if nodes is None else int(nodes),
+        wall_s=wall,
+        build_s=build_s,
+        stage_plan=plan,
+        proven_optimal=proven,
+        num_vars=nv,
+        num_binaries=nb,
+        num_constraints=nc,
+    )
+    return run, notes
+
+
+# -- the sandwich -----------------------------------------------------------------------
+def _count_plan(instance: Instance, plan: StagePlan, source: str, candidates: list[Candidate]):
+    """Verify (repairing ``d_safe`` if needed); record the candidate; return the plan if counted."""
+    from heuristics.repair import repair_separation
+
+    report = verify(instance, plan)
+    if report.feasible:
+        candidates.append(Candidate(source, report.completion_time, True, "verified"))
+        return plan, report.completion_time
+    kinds = {v.kind for v in report.violations}
+    if kinds == {"separation"}:
+        try:
+            fixed, n = repair_separation(instance, plan)
+        except PlanningError as exc:
+            candidates.append(Candidate(source, None, False, f"breaks d_safe mid-transition; repair failed ({exc}); not counted"))
+            return None, None
+        rep = verify(instance, fixed)
+        if rep.feasible:
+            candidates.append(Candidate(source, rep.completion_time, True, f"d_safe repaired with {n} motion-only stages"))
+            return fixed, rep.completion_time
+    first = report.violations[0]
+    candidates.append(Candidate(source, None, False, f"infeasible ({', '.join(sorted(kinds))}; first: {first.detail}); not counted"))
+    return None, None
+
+
+def solve_stage_milp(
+    instance: Instance,
+    *,
+    assignment: str = "region",
+    time_limit: float | None = None,
+    gap: float | None = None,
+    threads: int | None = None,
+    polygon: int = 32,
+    stages: int | None = None,
+    flow: str = "multi",
+    d_safe: bool = False,
+    motion_only: bool = True,
+    cuts: bool = True,
+    symmetry: bool = True,
+    refine: bool = True,
+    warm_start: StagePlan | None = None,
+    heuristics: tuple[str, ...] = ("pmtp", "cstp"),
+    variants: tuple[str, ...] = ("lower", "upper"),
+) -> SolveResult:
+    """The certified sandwich of the stage model (module docstring).
+
+    ``time_limit`` applies to each MILP solve. ``warm_start`` (default: the
+    PMTP plan in region mode) seeds the lower variant, whose polygons admit
+    every plan with exact ranges.
+    """
+    from heuristics.base import run_method
+    from heuristics.bound import lower_bound as t_low_bound
+
+    if time_limit is not None and not time_limit > 0:
+        raise InputError("time_limit", time_limit, "must be positive")
+    if gap is not None and not 0 <= gap < 1:
+        raise InputError("gap", gap, "must be in [0, 1)")
+    if threads is not None and threads < 1:
+        raise InputError("threads", threads, "must be at least 1")
+    t0 = time.perf_counter()
+    S = stages if stages is not None else max(instance.num_cps, 1)
+    notes: list[str] = []
+    candidates: list[Candidate] = []
+    best_plan, best_T, best_src = None, math.inf, None
+
+    def offer(plan: StagePlan | None, source: str) -> None:
+        nonlocal best_plan, best_T, best_src
+        if plan is None:
+            return
+        p, T = _count_plan(instance, plan, source, candidates)
+        if p is not None and T < best_T - 1e-9:
+            best_plan, best_T, best_src = p, T, source
+
+    t_low = None
+    tour_bounds = None
+    if assignment == "region":
+        lb = t_low_bound(instance)
+        t_low, tour_bounds = lb.t_low, tuple(u.tour_lower_bound for u in lb.per_uav)
+    heur_plans: dict[str, StagePlan] = {}
+    for name in heuristics:
+        if assignment != "region" and name in ("pmtp", "cstp"):
+            pass  # region plans are joint plans too
+        try:
+            res = run_method(name, instance)
+        except PlanningError as exc:
+            notes.append(f"{name}: {exc}")
+            continue
+        if res.stage_plan is None:
+            candidates.append(Candidate(name, res.times.completion_time, False, "not a stage plan: does not fit the model"))
+            continue
+        sp = res.stage_plan
+        if len(sp.stages) > S:
+            candidates.append(Candidate(name, res.times.completion_time, False,
+                                        f"{len(sp.stages)} stages > S_max = {S}: does not fit the model"))
+            continue
+        if not motion_only and any(not st.serve for st in sp.stages):
+            candidates.append(Candidate(name, res.times.completion_time, False,
+                                        "has motion-only stages, which this model forbids"))
+            continue
+        heur_plans[name] = sp
+        offer(sp, name)
+    base = MilpOptions(assignment=assignment, stages=S, polygon=polygon, flow=flow, d_safe=d_safe,
+                       motion_only=motion_only, cuts=cuts, symmetry=symmetry, t_low=t_low, tour_bounds=tour_bounds)
+    runs: list[MilpRun] = []
+    start = warm_start if warm_start is not None else heur_plans.get("pmtp")
+    for variant in variants:
+        run, n = solve_milp(instance, replace(base, variant=variant), time_limit=time_limit, gap=gap,
+                            threads=threads, warm_start=start if variant == "lower" else None)
+        notes.extend(f"{variant}: {x}" for x in n)
+        runs.append(run)
+        if run.stage_plan is not None:
+            if variant == "upper":
+                offer(run.stage_plan, "upper")
+            if refine:
+                offer(_refined(instance, run.stage_plan, notes, f"{variant}+refine"), f"{variant}+refine")
+    if refine:
+        for name, sp in heur_plans.items():
+            offer(_refined(instance, sp, notes, f"{name}+refine"), f"{name}+refine")
+    lower_run = next((r for r in runs if r.variant == "lower"), None)
+    lower = None
+    if lower_run is not None and lower_run.bound is not None:
+        lower = lower_run.bound
+    if t_low is not None:
+        lower = t_low if lower is None else max(lower, t_low)
+    upper = best_T if best_plan is not None else None
+    gap_v = None
+    if lower is not None and upper is not None and upper > 0:
+        gap_v = max(0.0, (upper - lower) / upper)
+    if upper is not None and lower is not None and lower > upper + 1e-6 * max(1.0, upper):
+        notes.append(f"WARNING: lower bound {lower:.6f} exceeds upper bound {upper:.6f}")
+    if upper is not None and gap_v is not None and gap_v <= 1e-6:
+        status = "optimal"
+    elif upper is not None:
+        status = "feasible"
+    elif lower_run is not None and lower_run.status == "provenInfeasible":
+        status = "infeasible"
+    else:
+        status = "no_plan"
+    opts = dict(formulation="stage-milp", assignment=assignment, time_limit=time_limit, gap=gap, threads=threads,
+                polygon=polygon, stages=S, flow=flow, d_safe=d_safe, motion_only=motion_only, cuts=cuts,
+                symmetry=symmetry, refine=refine, warm_start=start.method if start is not None else None)
+    return SolveResult(
+        status=status, lower_bound=lower, upper_bound=upper, gap=gap_v, t_low=t_low, plan=best_plan,
+        plan_source=best_src, runs=tuple(runs), candidates=tuple(candidates),
+        wall_s=time.perf_counter() - t0, options=opts, notes=tuple(notes),
+    )
+
+
+def _refined(instance: Instance, plan: StagePlan, notes: list[str], label: str) -> StagePlan | None:
+    try:
+        from formulations.refine import refine
+    except ModuleNotFoundError:
+        notes.append(f"{label}: refinement unavailable (formulations.refine missing)")
+        return None
+    try:
+        res = refine(instance, plan)
+    except InputError as exc:
+        notes.append(f"{label}: not refined ({exc})")
+        return None
+    if not res.success:
+        notes.append(f"{label}: refinement failed ({res.status})")
+        return None
+    return replace(res.stage_plan, method=label)

@@ -1,0 +1,494 @@
+r"""The stage MILP of problem P2 (MODEL.md section 8), in Pyomo.
+
+Sets: UAVs :math:`m \in \mathcal U = \{0..M-1\}`, nodes :math:`i \in \{0..M\}`
+(0 is the BS, :math:`m+1` is UAV :math:`m`), stage slots
+:math:`s \in \{0..S-1\}` (cyclic, :math:`s+1` taken mod :math:`S`), CPs
+:math:`k`, node pairs :math:`e = (i, j)`, directions
+:math:`u_l = (\cos 2\pi l/J, \sin 2\pi l/J)`.
+
+Variables: :math:`y_{mks} \in \{0,1\}` (UAV *m* collects CP *k* during stage
+*s*; only the owner under ``"region"``), positions :math:`q_{ms} \in B` (a box),
+stage hover :math:`\tau_s \ge 0`, flight :math:`f_s \ge 0`, edge switches
+:math:`a_{es} \in \{0,1\}` and backhaul flows :math:`g`.
+
+.. math::
+
+    \min\ T = \sum_s \tau_s + \sum_s f_s
+
+    \sum_{m,s} y_{mks} = 1 \quad \forall k                       \qquad \text{(eqs. 7, 9)}
+
+    \sum_k y_{mks} \le 1 \quad \forall m, s                      \qquad \text{(one CP at a time)}
+
+    q_{ms} = \sum_k p_k y_{mks} + w_{ms},\ (1 - \textstyle\sum_k y_{mks})\, lo \le w_{ms} \le (1 - \textstyle\sum_k y_{mks})\, hi
+                                                                  \qquad \text{(P2's } \epsilon\text{-}\phi \text{ constraint)}
+
+    \tau_s \ge \sum_k T_k y_{mks} \quad \forall m, s              \qquad \text{(eqs. 23-25)}
+
+    u_l \cdot (q_{m,s+1} - q_{ms}) \le c\, v_{max} f_s \quad \forall m, s, l   \qquad \text{(eqs. 21-22)}
+
+    u_l \cdot (q_{it} - q_{jt}) \le c\, r_e + \bar M_{el} (1 - a_{es}),\ t \in \{s, s+1\}   \qquad \text{(eqs. 11, 19-20; Prop. 1)}
+
+    \text{flow from the BS to every UAV on edges with } a_{es} = 1  \qquad \text{(eqs. 12-13: one tree per transition)}
+
+with :math:`c = 1` in the *lower* variant (every norm by the circumscribed
+J-gon: a relaxation) and :math:`c = \cos(\pi/J)` in the *upper* variant (the
+inscribed J-gon: a restriction whose plans keep every range and the speed limit
+with exact norms).
+
+Options: the assignment, the number of slots, motion-only stages allowed or
+not (not: exactly eq. 24), single- or multi-commodity flows, ``d_safe`` at stage
+positions as disjunctions, and the valid inequalities of :func:`add_valid_cuts`.
+Every constraint family is one function below, named for what it enforces.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import pyomo.environ as pyo
+
+from seamless.errors import InputError
+from seamless.instance import Instance
+
+__all__ = ["MilpOptions", "StageModel", "build_stage_milp"]
+
+
+@dataclass(frozen=True)
+class MilpOptions:
+    """How the stage MILP is built.
+
+    Attributes
+    ----------
+    variant
+        ``"lower"`` (circumscribed polygons, a relaxation) or ``"upper"``
+        (inscribed polygons, a restriction).
+    assignment
+        ``"region"`` (every CP by its owner, eq. 18) or ``"joint"``.
+    stages
+        Number of slots ``S``; default ``K`` (at least 1).
+    polygon
+        ``J``, the number of polygon directions (at least 3).
+    flow
+        ``"single"`` (one commodity, each UAV consumes a unit) or ``"multi"``
+        (one commodity per UAV: a tighter relaxation).
+    d_safe
+        Model ``||q_m - q_m'|| >= d_safe`` at stage positions by disjunctions.
+    motion_only
+        Allow stages that serve nothing (``False``: eq. 24).
+    cuts
+        Add the valid inequalities of :func:`add_valid_cuts`.
+    symmetry
+        Add the symmetry-breaking constraints of :func:`break_symmetry`.
+    t_low
+        A certified ``T_low`` (region mode) to add as a cut, or ``None``.
+    tour_bounds
+        Proven lower bounds on every UAV's closed tour through its CPs
+        (region mode), for the per-UAV flight cuts, or ``None``.
+    """
+
+    variant: str = "lower"
+    assignment: str = "region"
+    stages: int | None = None
+    polygon: int = 32
+    flow: str = "multi"
+    d_safe: bool = False
+    motion_only: bool = True
+    cuts: bool = True
+    symmetry: bool = True
+    t_low: float | None = None
+    tour_bounds: tuple[float, ...] | None = None
+
+    def __post_init__(self) -> None:
+        choices = {"variant": ("lower", "upper"), "assignment": ("region", "joint"), "flow": ("single", "multi")}
+        for name, allowed in choices.items():
+            if getattr(self, name) not in allowed:
+                raise InputError(name, getattr(self, name), f"expected one of {', '.join(allowed)}")
+        if self.polygon < 3:
+            raise InputError("polygon", self.polygon, "a polygon needs at least 3 directions")
+        if self.stages is not None and self.stages < 1:
+            raise InputError("stages", self.stages, "at least one stage is needed")
+
+    @property
+    def shrink(self) -> float:
+        """``c``: 1 for the circumscribed polygon, ``cos(pi / J)`` for the inscribed one."""
+        return 1.0 if self.variant == "lower" else math.cos(math.pi / self.polygon)
+
+
+@dataclass
+class StageModel:
+    """A built model with the data needed to read a plan back from it."""
+
+    model: pyo.ConcreteModel
+    instance: Instance
+    options: MilpOptions
+    num_stages: int
+    pairs: list[tuple[int, int, int]]  # (m, k) allowed, as (m, k, owner flag)
+    edges: list[tuple[int, int]]
+    box: tuple[np.ndarray, np.ndarray]
+    notes: list[str] = field(default_factory=list)
+
+
+def _directions(J: int) -> np.ndarray:
+    t = 2 * math.pi * np.arange(J) / J
+    return np.stack([np.cos(t), np.sin(t)], axis=1)
+
+
+def position_box(instance: Instance, d_safe: bool) -> tuple[np.ndarray, np.ndarray]:
+    """The box ``B`` every position lies in.
+
+    Without ``d_safe`` the bounding box of the BS and the CPs loses nothing:
+    projecting every position onto the convex hull of the BS and the CPs is
+    non-expansive, so no range, flight or served position gets worse. With
+    ``d_safe`` (projection may bring UAVs closer) the box is widened by
+    ``M d_safe`` on every side, an assumption the result states.
+    """
+    pts = np.vstack([np.asarray(instance.bs, float)[None, :], instance.cp_xy])
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    if d_safe:
+        pad = instance.num_uavs * instance.d_safe
+        lo, hi = lo - pad, hi + pad
+    return lo, hi
+
+
+# ---------------------------------------------------------------------------
+def add_variables(sm: StageModel) -> None:
+    """Decision variables (MODEL.md section 8)."""
+    m_, inst, S = sm.model, sm.instance, sm.num_stages
+    M = inst.num_uavs
+    lo, hi = sm.box
+    m_.U = pyo.RangeSet(0, M - 1)
+    m_.S = pyo.RangeSet(0, S - 1)
+    m_.C = pyo.Set(initialize=[0, 1])
+    m_.Y = pyo.Set(initialize=[(m, k) for m, k, _ in sm.pairs], dimen=2)
+    m_.E = pyo.Set(initialize=sm.edges, dimen=2)
+    m_.y = pyo.Var(m_.Y, m_.S, domain=pyo.Binary)
+    m_.q = pyo.Var(m_.U, m_.S, m_.C, bounds=lambda _, m, s, c: (float(lo[c]), float(hi[c])))
+    m_.w = pyo.Var(m_.U, m_.S, m_.C)
+    hmax = float(inst.hover.max()) if inst.num_cps else 0.0
+    m_.tau = pyo.Var(m_.S, bounds=(0.0, hmax))
+    diam = float(np.hypot(*(hi - lo)))
+    m_.f = pyo.Var(m_.S, bounds=(0.0, diam / inst.v_max / sm.options.shrink))
+    m_.a = pyo.Var(m_.E, m_.S, domain=pyo.Binary)
+
+
+def collector_at_cp(sm: StageModel) -> None:
+    r"""A UAV that collects CP *k* is at :math:`p_k` (P2's :math:`\epsilon`-:math:`\phi` constraint).
+
+    Written as the convex hull of the disjunction "at one of its CPs, or
+    anywhere in the box": :math:`q = \sum_k p_k y_k + w` with
+    :math:`w \in (1 - \sum_k y_k) B`. Exact when ``y`` is integral and as tight
+    as a big-M form can be in the relaxation.
+    """
+    m_, inst = sm.model, sm.instance
+    xy = inst.cp_xy
+    lo, hi = sm.box
+    ks = {m: [k for (mm, k) in m_.Y if mm == m] for m in m_.U}
+
+    def served(m, s):
+        return sum(m_.y[m, k, s] for k in ks[m])
+
+    m_.at_cp = pyo.Constraint(
+        m_.U, m_.S, m_.C,
+        rule=lambda _, m, s, c: m_.q[m, s, c] == sum(float(xy[k, c]) * m_.y[m, k, s] for k in ks[m]) + m_.w[m, s, c],
+    )
+    m_.w_lo = pyo.Constraint(m_.U, m_.S, m_.C, rule=lambda _, m, s, c: m_.w[m, s, c] >= float(lo[c]) * (1 - served(m, s)))
+    m_.w_hi = pyo.Constraint(m_.U, m_.S, m_.C, rule=lambda _, m, s, c: m_.w[m, s, c] <= float(hi[c]) * (1 - served(m, s)))
+
+
+def each_cp_served_once(sm: StageModel) -> None:
+    """Every CP is collected in exactly one stage by one UAV (eqs. 7 and 9)."""
+    m_ = sm.model
+    ms = {k: [m for (m, kk) in m_.Y if kk == k] for k in range(sm.instance.num_cps)}
+    m_.served_once = pyo.Constraint(
+        range(sm.instance.num_cps), rule=lambda _, k: sum(m_.y[m, k, s] for m in ms[k] for s in m_.S) == 1
+    )
+
+
+def one_cp_at_a_time(sm: StageModel) -> None:
+    """A UAV collects at most one CP per stage (eqs. 8, 10)."""
+    m_ = sm.model
+    ks = {m: [k for (mm, k) in m_.Y if mm == m] for m in m_.U}
+    m_.one_at_a_time = pyo.Constraint(
+        m_.U, m_.S, rule=lambda _, m, s: sum(m_.y[m, k, s] for k in ks[m]) <= 1 if ks[m] else pyo.Constraint.Skip
+    )
+
+
+def stage_lasts_longest_hover(sm: StageModel) -> None:
+    r"""A stage lasts as long as its longest collection (eqs. 23-25, Lemma 1).
+
+    :math:`\tau_s \ge \sum_k T_k y_{mks}` for every UAV: the sum is the hover
+    of the one CP that *m* serves, so this is :math:`\tau_s \ge \max` over the
+    served CPs, aggregated per UAV (tighter than one row per CP).
+    """
+    m_, inst = sm.model, sm.instance
+    ks = {m: [k for (mm, k) in m_.Y if mm == m] for m in m_.U}
+    m_.stage_hover = pyo.Constraint(
+        m_.U, m_.S,
+        rule=lambda _, m, s: m_.tau[s] >= sum(inst.cps[k].hover * m_.y[m, k, s] for k in ks[m])
+        if ks[m] else pyo.Constraint.Skip,
+    )
+
+
+def flight_covers_every_uav(sm: StageModel) -> None:
+    r"""All UAVs fly to the next stage together; the farthest sets :math:`f_s` (eqs. 21-22).
+
+    :math:`u_l \cdot (q_{m,s+1} - q_{ms}) \le c\, v_{max} f_s` for every
+    direction: the J-gon version of :math:`\|q_{m,s+1} - q_{ms}\| \le v_{max} f_s`.
+    """
+    m_, inst, S = sm.model, sm.instance, sm.num_stages
+    U = _directions(sm.options.polygon)
+    c = sm.options.shrink
+    m_.L = pyo.RangeSet(0, len(U) - 1)
+
+    def rule(_, m, s, l):
+        t = (s + 1) % S
+        return (float(U[l, 0]) * (m_.q[m, t, 0] - m_.q[m, s, 0]) + float(U[l, 1]) * (m_.q[m, t, 1] - m_.q[m, s, 1])
+                <= c * inst.v_max * m_.f[s])
+
+    m_.flight = pyo.Constraint(m_.U, m_.S, m_.L, rule=rule)
+
+
+def _node(sm: StageModel, i: int, s: int, c: int):
+    return float(sm.instance.bs[c]) if i == 0 else sm.model.q[i - 1, s, c]
+
+
+def edge_in_range_at_both_ends(sm: StageModel) -> None:
+    r"""An edge switched on for transition *s* is in range at stage *s* and at *s+1* (Prop. 1).
+
+    :math:`u_l \cdot (q_i - q_j) \le c\, r_e + \bar M_{el} (1 - a_{es})` at both
+    ends. The big-M is the exact maximum of the left side over the box, less
+    :math:`c\,r_e`: for UAV-UAV edges :math:`\sum_c |u_{lc}| (hi_c - lo_c)`, for
+    BS edges :math:`\max_{q \in B} u_l \cdot (q - q_0)`. No smaller constant is
+    valid, since the maximum is attained. Directions where it is not positive
+    need no row.
+    """
+    m_, inst, S = sm.model, sm.instance, sm.num_stages
+    U = _directions(sm.options.polygon)
+    c = sm.options.shrink
+    lo, hi = sm.box
+    bs = np.asarray(inst.bs, float)
+    span = hi - lo
+
+    def big_m(i: int, l: int) -> float:
+        u = U[l]
+        if i == 0:  # u . (q_0 - q_j): the BS is node i
+            return float(sum(max(u[d] * (bs[d] - lo[d]), u[d] * (bs[d] - hi[d])) for d in range(2)))
+        return float(abs(u[0]) * span[0] + abs(u[1]) * span[1])
+
+    rows = []
+    for (i, j) in sm.edges:
+        r = inst.range_between(i, j)
+        for l in range(len(U)):
+            bm = big_m(i, l) - c * r
+            if bm <= 0:
+                continue  # the box keeps this side in range anyway
+            for s in range(S):
+                for t in (s, (s + 1) % S):
+                    rows.append((i, j, l, s, t, c * r, bm))
+    m_.R = pyo.RangeSet(0, len(rows) - 1) if rows else pyo.Set(initialize=[])
+
+    def rule(_, n):
+        i, j, l, s, t, rr, bm = rows[n]
+        u = U[l]
+        lhs = u[0] * (_node(sm, i, t, 0) - _node(sm, j, t, 0)) + u[1] * (_node(sm, i, t, 1) - _node(sm, j, t, 1))
+        return lhs <= rr + bm * (1 - m_.a[(i, j), s])
+
+    m_.in_range = pyo.Constraint(m_.R, rule=rule)
+
+
+def backhaul_tree_as_flow(sm: StageModel) -> None:
+    """Every transition's switched-on edges connect the UAVs to the BS (eqs. 12-13).
+
+    ``single``: the BS sends ``M`` units, every UAV keeps one, arcs carry at
+    most ``M`` where their edge is on. ``multi``: one unit from the BS to each
+    UAV on its own commodity, at most 1 per arc where the edge is on; its LP
+    relaxation is the tighter (every cut must carry each commodity whole).
+    Either way some spanning tree of on-edges exists, which is all that
+    connectivity needs; extra on-edges are harmless.
+    """
+    m_, inst = sm.model, sm.instance
+    M = inst.num_uavs
+    arcs = [(i, j) for (i, j) in sm.edges] + [(j, i) for (i, j) in sm.edges]
+    m_.A = pyo.Set(initialize=arcs, dimen=2)
+    edge = lambda i, j: (min(i, j), max(i, j))  # noqa: E731
+    nodes = range(M + 1)
+    if sm.options.flow == "single":
+        m_.g = pyo.Var(m_.A, m_.S, bounds=(0.0, float(M)))
+        m_.g_cap = pyo.Constraint(m_.A, m_.S, rule=lambda _, i, j, s: m_.g[i, j, s] <= M * m_.a[edge(i, j), s])
+
+        def balance(_, n, s):
+            out = sum(m_.g[i, j, s] for (i, j) in arcs if i == n)
+            inn = sum(m_.g[i, j, s] for (i, j) in arcs if j == n)
+            return out - inn == (M if n == 0 else -1)
+
+        m_.g_balance = pyo.Constraint(nodes, m_.S, rule=balance)
+    else:
+        m_.g = pyo.Var(m_.U, m_.A, m_.S, bounds=(0.0, 1.0))
+        m_.g_cap = pyo.Constraint(
+            m_.U, m_.A, m_.S, rule=lambda _, o, i, j, s: m_.g[o, i, j, s] <= m_.a[edge(i, j), s]
+        )
+
+        def balance(_, o, n, s):
+            out = sum(m_.g[o, i, j, s] for (i, j) in arcs if i == n)
+            inn = sum(m_.g[o, i, j, s] for (i, j) in arcs if j == n)
+            return out - inn == (1 if n == 0 else (-1 if n == o + 1 else 0))
+
+        m_.g_balance = pyo.Constraint(m_.U, nodes, m_.S, rule=balance)
+    m_.tree_size = pyo.Constraint(m_.S, rule=lambda _, s: sum(m_.a[e, s] for e in m_.E) >= M)
+
+
+def separation_at_stages(sm: StageModel) -> None:
+    r"""UAVs are ``d_safe`` apart at every stage (eq. 14, at waypoints), as disjunctions.
+
+    :math:`\|q_m - q_{m'}\| \ge d` holds if some direction has
+    :math:`u_l \cdot (q_m - q_{m'}) \ge d` (upper variant: this implies it) and
+    implies that some has :math:`\ge d \cos(\pi/J)` (lower variant: the
+    relaxation). One binary per direction selects it; big-M
+    :math:`d + \sum_c |u_{lc}| (hi_c - lo_c)` is the exact worst case over the box.
+    """
+    m_, inst = sm.model, sm.instance
+    U = _directions(sm.options.polygon)
+    d = inst.d_safe * (1.0 if sm.options.variant == "upper" else math.cos(math.pi / sm.options.polygon))
+    lo, hi = sm.box
+    span = hi - lo
+    pairs = [(a, b) for a in range(inst.num_uavs) for b in range(a + 1, inst.num_uavs)]
+    if not pairs or d <= 0:
+        return
+    m_.P = pyo.Set(initialize=pairs, dimen=2)
+    m_.sep = pyo.Var(m_.P, m_.S, m_.L, domain=pyo.Binary)
+    m_.sep_any = pyo.Constraint(m_.P, m_.S, rule=lambda _, a, b, s: sum(m_.sep[a, b, s, l] for l in m_.L) >= 1)
+
+    def rule(_, a, b, s, l):
+        u = U[l]
+        bm = d + abs(u[0]) * span[0] + abs(u[1]) * span[1]
+        lhs = u[0] * (m_.q[a, s, 0] - m_.q[b, s, 0]) + u[1] * (m_.q[a, s, 1] - m_.q[b, s, 1])
+        return lhs >= d - bm * (1 - m_.sep[a, b, s, l])
+
+    m_.sep_dir = pyo.Constraint(m_.P, m_.S, m_.L, rule=rule)
+
+
+def motion_only_stages(sm: StageModel) -> None:
+    """Stages that serve nothing: allowed, or (eq. 24) reduced to empty slots.
+
+    With ``motion_only=False`` a slot that serves nothing must leave every UAV
+    where it was (``|q_{m,s} - q_{m,s-1}| <= span (used_s)`` per coordinate), so
+    it adds no flight and is no stage at all: the model then has at most ``S``
+    real stages, each serving a CP, exactly eq. (24). The big-M ``span`` is the
+    box's width, the largest possible coordinate difference.
+    """
+    if sm.options.motion_only:
+        return
+    m_ = sm.model
+    lo, hi = sm.box
+    m_.used = pyo.Var(m_.S, domain=pyo.Binary)
+    m_.used_if_serving = pyo.Constraint(m_.Y, m_.S, rule=lambda _, m, k, s: m_.used[s] >= m_.y[m, k, s])
+    m_.serving_if_used = pyo.Constraint(m_.S, rule=lambda _, s: m_.used[s] <= sum(m_.y[m, k, s] for (m, k) in m_.Y))
+    S = sm.num_stages
+
+    def still(_, m, s, c, sign):
+        prev = (s - 1) % S
+        diff = m_.q[m, s, c] - m_.q[m, prev, c]
+        return sign * diff <= float(hi[c] - lo[c]) * m_.used[s]
+
+    m_.Sign = pyo.Set(initialize=[1, -1])
+    m_.unused_still = pyo.Constraint(m_.U, m_.S, m_.C, m_.Sign, rule=still)
+
+
+def break_symmetry(sm: StageModel) -> None:
+    """Valid symmetry breaking; each piece keeps at least one optimal plan.
+
+    - *Rotation*: a stage plan is a cycle, and rotating it changes nothing
+      (``T`` is a sum over the cycle), so the stage serving CP 0 may be slot 0.
+    - *Empty slots last* (``motion_only=False``): an unused slot repeats the
+      previous positions, so moving it to the end changes no flight; used
+      slots can come first. Compatible with the rotation (rotate first, then
+      move the empty slots behind).
+    - *UAV labels* (``"joint"`` only): with no owners, relabelling the UAVs maps
+      a plan to a plan with the same ``T`` (the backhaul graph and ``d_safe``
+      ignore labels), so UAV 0 may serve CP 0.
+    """
+    m_, inst = sm.model, sm.instance
+    if inst.num_cps == 0:
+        return
+    ms0 = [m for (m, k) in m_.Y if k == 0]
+    if sm.options.assignment == "joint":
+        m_.sym_label = pyo.Constraint(expr=m_.y[0, 0, 0] == 1)
+    else:
+        m_.sym_rotation = pyo.Constraint(expr=sum(m_.y[m, 0, 0] for m in ms0) == 1)
+    if not sm.options.motion_only and sm.num_stages > 1:
+        m_.sym_used_first = pyo.Constraint(
+            pyo.RangeSet(0, sm.num_stages - 2), rule=lambda _, s: m_.used[s] >= m_.used[s + 1]
+        )
+
+
+def add_valid_cuts(sm: StageModel) -> None:
+    r"""Valid inequalities: true of every plan of the exact stage model.
+
+    - :math:`\sum_s \tau_s \ge \sum_{k \in C_m} T_k` (region) and
+      :math:`\ge \max_k T_k`, :math:`\ge \sum_k T_k / M` (both): a UAV collects
+      one CP per stage, and at most ``M`` CPs share one.
+    - :math:`\sum_s f_s \ge TSP_m / v_{max}` (region): UAV *m*'s closed path
+      passes all its CPs, so it is no shorter than the shortest tour, and each
+      :math:`f_s` covers *m*'s flight. ``TSP_m`` must be a proven bound.
+    - :math:`T \ge T_{low}` (region), eq. (28), the sum of the two.
+    These hold for the exact model, so adding them to the lower variant keeps
+    it a relaxation of the exact model.
+    """
+    m_, inst, o = sm.model, sm.instance, sm.options
+    if inst.num_cps == 0:
+        return
+    hov = inst.hover
+    total_tau = sum(m_.tau[s] for s in m_.S)
+    total_f = sum(m_.f[s] for s in m_.S)
+    m_.cut_hover_max = pyo.Constraint(expr=total_tau >= float(hov.max()))
+    m_.cut_hover_share = pyo.Constraint(expr=total_tau >= float(hov.sum()) / inst.num_uavs)
+    if o.assignment == "region":
+        per = [float(hov[inst.cps_of(m)].sum()) for m in range(inst.num_uavs)]
+        m_.cut_hover_uav = pyo.Constraint(m_.U, rule=lambda _, m: total_tau >= per[m])
+        if o.tour_bounds is not None:
+            tb = o.tour_bounds
+            m_.cut_tour_uav = pyo.Constraint(m_.U, rule=lambda _, m: total_f >= float(tb[m]) / inst.v_max)
+        if o.t_low is not None:
+            m_.cut_t_low = pyo.Constraint(expr=total_tau + total_f >= float(o.t_low))
+
+
+def build_stage_milp(instance: Instance, options: MilpOptions = MilpOptions()) -> StageModel:
+    """Build the stage MILP of P2 for ``instance``."""
+    K, M = instance.num_cps, instance.num_uavs
+    S = options.stages if options.stages is not None else max(K, 1)
+    if options.assignment == "region":
+        pairs = [(cp.uav, k, 1) for k, cp in enumerate(instance.cps)]
+    else:
+        pairs = [(m, k, int(m == cp.uav)) for k, cp in enumerate(instance.cps) for m in range(M)]
+    edges = [(i, j) for i in range(M + 1) for j in range(i + 1, M + 1)]
+    sm = StageModel(
+        model=pyo.ConcreteModel(name=f"p2-stage-{options.variant}-{instance.name}"),
+        instance=instance,
+        options=options,
+        num_stages=S,
+        pairs=pairs,
+        edges=edges,
+        box=position_box(instance, options.d_safe),
+    )
+    if options.d_safe:
+        sm.notes.append(f"positions restricted to the box widened by M d_safe = {M * instance.d_safe} m")
+    add_variables(sm)
+    each_cp_served_once(sm)
+    one_cp_at_a_time(sm)
+    collector_at_cp(sm)
+    stage_lasts_longest_hover(sm)
+    flight_covers_every_uav(sm)
+    edge_in_range_at_both_ends(sm)
+    backhaul_tree_as_flow(sm)
+    if options.d_safe:
+        separation_at_stages(sm)
+    motion_only_stages(sm)
+    if options.symmetry:
+        break_symmetry(sm)
+    if options.cuts:
+        add_valid_cuts(sm)
+    m_ = sm.model
+    m_.T = pyo.Objective(expr=sum(m_.tau[s] for s in m_.S) + sum(m_.f[s] for s in m_.S), sense=pyo.minimize)
+    return sm
