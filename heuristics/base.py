@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from seamless.errors import InputError
+from seamless.plugins import import_present
 from seamless.instance import Instance
 from seamless.plan import Plan, PlanTimes, StagePlan, plan_times
 from seamless.verify import Report, verify
@@ -108,11 +109,4 @@ def run_method(name: str, instance: Instance, **options: Any) -> MethodResult:
 
 
 def _load_all() -> None:
-    import importlib
-
-    for mod in ("heuristics.pmtp", "heuristics.ttp", "heuristics.cstp"):
-        try:
-            importlib.import_module(mod)
-        except ModuleNotFoundError as exc:
-            if exc.name != mod:
-                raise
+    import_present(("heuristics.pmtp", "heuristics.ttp", "heuristics.cstp"))

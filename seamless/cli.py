@@ -188,14 +188,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _load_extensions() -> None:
     """Import the planner packages' command-line modules, where present."""
-    import importlib
+    from seamless.plugins import import_present
 
-    for mod in ("heuristics.cli", "formulations.cli", "benchmarks.cli"):
-        try:
-            importlib.import_module(mod)
-        except ModuleNotFoundError as exc:
-            if exc.name != mod:
-                raise
+    import_present(("heuristics.cli", "formulations.cli", "benchmarks.cli"))
 
 
 def main(argv: Sequence[str] | None = None) -> int:
