@@ -380,8 +380,6 @@ def solve_stage_milp(
         t_low, tour_bounds = lb.t_low, tuple(u.tour_lower_bound for u in lb.per_uav)
     heur_plans: dict[str, StagePlan] = {}
     for name in heuristics:
-        if assignment != "region" and name in ("pmtp", "cstp"):
-            pass  # region plans are joint plans too
         try:
             res = run_method(name, instance)
         except PlanningError as exc:
@@ -391,6 +389,8 @@ def solve_stage_milp(
             candidates.append(Candidate(name, res.times.completion_time, False, "not a stage plan: does not fit the model"))
             continue
         sp = res.stage_plan
+        if assignment == "joint":
+            sp = replace(sp, assignment="joint")  # a region plan is a joint plan too
         if len(sp.stages) > S:
             candidates.append(Candidate(name, res.times.completion_time, False,
                                         f"{len(sp.stages)} stages > S_max = {S}: does not fit the model"))
