@@ -108,3 +108,8 @@ def test_p3_exact_against_the_paper_closed_form():
     q_paper = paper_p3_point(p2, a, b, 1000.0)
     assert np.hypot(*(q_paper - p2)) == pytest.approx(1000.0)
     assert np.hypot(*(a - q_paper)) + np.hypot(*(q_paper - b)) - 2000 > 100
+
+
+def test_pmtp_is_no_worse_than_cstp_on_the_paper_scenario(paper_instances):
+    for inst in paper_instances:
+        assert run_method("pmtp", inst).times.completion_time <= run_method("cstp", inst).times.completion_time
