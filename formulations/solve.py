@@ -180,9 +180,10 @@ def _warm_start(opt, sm: StageModel, plan: StagePlan) -> bool:
     if len(plan.stages) > S:
         return False
     M = inst.num_uavs
-    stages = list(plan.stages) + [Stage(plan.stages[-1].xy, (), plan.stages[-1].tree)] * (S - len(plan.stages))
-    k0 = next((s for s, st in enumerate(stages) if any(k == 0 for _, k in st.serve)), 0)
-    stages = stages[k0:] + stages[:k0]  # the symmetry breaking puts CP 0 in slot 0
+    real = list(plan.stages)
+    k0 = next((s for s, st in enumerate(real) if any(k == 0 for _, k in st.serve)), 0)
+    real = real[k0:] + real[:k0]  # the symmetry breaking puts CP 0 in slot 0 ...
+    stages = real + [Stage(real[-1].xy, (), real[-1].tree)] * (S - len(real))  # ... and empty slots last
     for v in m_.component_data_objects(pyo.Var):
         v.set_value(0.0, skip_validation=True)
     tau = StagePlan(tuple(stages)).hovers(inst)
@@ -228,8 +229,7 @@ def _warm_start(opt, sm: StageModel, plan: StagePlan) -> bool:
                 else:
                     m_.g[p, node, s].set_value(pyo.value(m_.g[p, node, s]) + 1.0)
                 node = p
-        if hasattr(m_, "used"):
-            m_.used[s].set_value(1.0 if st.serve else 0.0)
+        m_.used[s].set_value(1.0 if s < len(plan.stages) else 0.0)
     opt.set_instance(m_)
     vmap = opt._pyomo_var_to_solver_var_map
     col = [0.0] * len(vmap)

@@ -369,22 +369,26 @@ def separation_at_stages(sm: StageModel) -> None:
     m_.sep_dir = pyo.Constraint(m_.P, m_.S, m_.L, rule=rule)
 
 
-def motion_only_stages(sm: StageModel) -> None:
-    """Stages that serve nothing: allowed, or (eq. 24) reduced to empty slots.
+def slot_use(sm: StageModel) -> None:
+    """Which slots are stages at all, and (eq. 24) whether a stage must serve.
 
-    With ``motion_only=False`` a slot that serves nothing must leave every UAV
-    where it was (``|q_{m,s} - q_{m,s-1}| <= span (used_s)`` per coordinate), so
-    it adds no flight and is no stage at all: the model then has at most ``S``
-    real stages, each serving a CP, exactly eq. (24). The big-M ``span`` is the
-    box's width, the largest possible coordinate difference.
+    ``used_s = 0`` marks an *empty slot*: it serves nothing and leaves every UAV
+    where it was (``|q_{m,s} - q_{m,s-1}| <= span used_s`` per coordinate, the
+    big-M ``span`` being the box's width, the largest coordinate difference),
+    so it adds no hover and no flight and is no stage at all. A slot that
+    serves is used. With ``motion_only=False`` a used slot must also serve,
+    which is exactly eq. (24); with ``motion_only=True`` a used slot may serve
+    nothing and only move (a motion-only stage). Empty slots give the
+    symmetry breaking of :func:`break_symmetry` something to order.
     """
-    if sm.options.motion_only:
-        return
     m_ = sm.model
     lo, hi = sm.box
     m_.used = pyo.Var(m_.S, domain=pyo.Binary)
     m_.used_if_serving = pyo.Constraint(m_.Y, m_.S, rule=lambda _, m, k, s: m_.used[s] >= m_.y[m, k, s])
-    m_.serving_if_used = pyo.Constraint(m_.S, rule=lambda _, s: m_.used[s] <= sum(m_.y[m, k, s] for (m, k) in m_.Y))
+    if not sm.options.motion_only:
+        m_.serving_if_used = pyo.Constraint(
+            m_.S, rule=lambda _, s: m_.used[s] <= sum(m_.y[m, k, s] for (m, k) in m_.Y)
+        )
     S = sm.num_stages
 
     def still(_, m, s, c, sign):
@@ -401,10 +405,11 @@ def break_symmetry(sm: StageModel) -> None:
 
     - *Rotation*: a stage plan is a cycle, and rotating it changes nothing
       (``T`` is a sum over the cycle), so the stage serving CP 0 may be slot 0.
-    - *Empty slots last* (``motion_only=False``): an unused slot repeats the
-      previous positions, so moving it to the end changes no flight; used
-      slots can come first. Compatible with the rotation (rotate first, then
-      move the empty slots behind).
+    - *Empty slots last*: an empty slot (:func:`slot_use`) repeats the
+      previous positions, so deleting it and appending a copy of the last
+      slot at the end changes no flight (the closing flight is unchanged);
+      used slots can come first. Compatible with the rotation (rotate first,
+      then move the empty slots behind).
     - *UAV labels* (``"joint"`` only): with no owners, relabelling the UAVs maps
       a plan to a plan with the same ``T`` (the backhaul graph and ``d_safe``
       ignore labels), so UAV 0 may serve CP 0.
@@ -417,7 +422,7 @@ def break_symmetry(sm: StageModel) -> None:
         m_.sym_label = pyo.Constraint(expr=m_.y[0, 0, 0] == 1)
     else:
         m_.sym_rotation = pyo.Constraint(expr=sum(m_.y[m, 0, 0] for m in ms0) == 1)
-    if not sm.options.motion_only and sm.num_stages > 1:
+    if sm.num_stages > 1:
         m_.sym_used_first = pyo.Constraint(
             pyo.RangeSet(0, sm.num_stages - 2), rule=lambda _, s: m_.used[s] >= m_.used[s + 1]
         )
@@ -484,7 +489,7 @@ def build_stage_milp(instance: Instance, options: MilpOptions = MilpOptions()) -
     backhaul_tree_as_flow(sm)
     if options.d_safe:
         separation_at_stages(sm)
-    motion_only_stages(sm)
+    slot_use(sm)
     if options.symmetry:
         break_symmetry(sm)
     if options.cuts:
