@@ -43,7 +43,9 @@ from seamless.instance import Instance
 from seamless.plan import Stage, StagePlan
 from seamless.verify import verify
 
-__all__ = ["MilpRun", "Candidate", "SolveResult", "solve_milp", "solve_stage_milp", "stage_plan_from_model"]
+OPTIMAL_GAP = 1e-5  # a certified gap this small (solver tolerances) is reported as "optimal"
+
+__all__ = ["OPTIMAL_GAP", "MilpRun", "Candidate", "SolveResult", "solve_milp", "solve_stage_milp", "stage_plan_from_model"]
 
 
 @dataclass(frozen=True)
@@ -244,10 +246,70 @@ def _warm_start(opt, sm: StageModel, plan: StagePlan) -> bool:
     return True
 
 
+def _tangent_cuts(sm: StageModel, tol: float = 1e-6) -> int:
+    """Outer-approximation cuts where the loaded solution breaks an exact norm.
+
+    The lower variant's polygons admit vectors up to ``1 / cos(pi / J)`` longer
+    than the disk. Where the solution has a flight ``d`` with
+    ``||d|| > v_max f_s`` or a switched-on edge ``v`` with ``||v|| > r``, the
+    tangent of the disk in the direction ``u = d / ||d||`` is added:
+    ``u . d <= v_max f_s``, or ``u . v <= r + M_u (1 - a)`` with ``M_u`` the
+    exact maximum of ``u . v`` over the box less ``r``. A tangent plane of a
+    disk holds for every point of it, so each cut is valid for the exact
+    model and the model stays a relaxation of it. Returns the number added.
+    """
+    m_, inst, S = sm.model, sm.instance, sm.num_stages
+    if not hasattr(m_, "oa"):
+        m_.oa = pyo.ConstraintList()
+    lo, hi = sm.box
+    bs = np.asarray(inst.bs, float)
+    val = lambda x: float(pyo.value(x))  # noqa: E731
+    pos = lambda i, t: bs if i == 0 else np.array([val(m_.q[i - 1, t, 0]), val(m_.q[i - 1, t, 1])])  # noqa: E731
+    added = 0
+    for m in range(inst.num_uavs):
+        for s in range(S):
+            t = (s + 1) % S
+            d = pos(m + 1, t) - pos(m + 1, s)
+            n = float(np.hypot(*d))
+            if n > inst.v_max * val(m_.f[s]) * (1 + tol) + tol:
+                u = d / n
+                m_.oa.add(float(u[0]) * (m_.q[m, t, 0] - m_.q[m, s, 0]) + float(u[1]) * (m_.q[m, t, 1] - m_.q[m, s, 1])
+                          <= inst.v_max * m_.f[s])
+                added += 1
+    for (i, j) in sm.edges:
+        r = inst.range_between(i, j)
+        for s in range(S):
+            if val(m_.a[(i, j), s]) < 0.5:
+                continue
+            for t in (s, (s + 1) % S):
+                v = pos(i, t) - pos(j, t)
+                n = float(np.hypot(*v))
+                if n <= r * (1 + tol) + tol:
+                    continue
+                u = v / n
+                if i == 0:
+                    top = sum(max(u[c] * (bs[c] - lo[c]), u[c] * (bs[c] - hi[c])) for c in range(2))
+                else:
+                    top = abs(u[0]) * (hi[0] - lo[0]) + abs(u[1]) * (hi[1] - lo[1])
+                node = lambda k, c: float(bs[c]) if k == 0 else m_.q[k - 1, t, c]  # noqa: E731
+                lhs = float(u[0]) * (node(i, 0) - node(j, 0)) + float(u[1]) * (node(i, 1) - node(j, 1))
+                m_.oa.add(lhs <= r + max(float(top) - r, 0.0) * (1 - m_.a[(i, j), s]))
+                added += 1
+    return added
+
+
 def solve_milp(instance: Instance, options: MilpOptions, *, time_limit: float | None = None,
                gap: float | None = None, threads: int | None = None,
-               warm_start: StagePlan | None = None, mps_path: str | None = None) -> tuple[MilpRun, list[str]]:
-    """Build and solve one variant with HiGHS; returns the run and notes."""
+               warm_start: StagePlan | None = None, mps_path: str | None = None,
+               oa_rounds: int = 0) -> tuple[MilpRun, list[str]]:
+    """Build and solve one variant with HiGHS; returns the run and notes.
+
+    With ``oa_rounds > 0`` (lower variant only) the solve is repeated, each
+    time with the tangent cuts of :func:`_tangent_cuts` at the last solution,
+    until no exact norm is broken, the rounds run out or the time limit (for
+    all rounds together) is spent. Every round's model is a relaxation of the
+    exact model, so the best dual bound of any round is a valid lower bound.
+    """
     notes: list[str] = []
     t0 = time.perf_counter()
     sm = build_stage_milp(instance, options)
@@ -257,38 +319,53 @@ def solve_milp(instance: Instance, options: MilpOptions, *, time_limit: float | 
         sm.model.write(str(mps_path), format="mps", io_options={"symbolic_solver_labels": False})
     nv, nb, nc = _count(sm.model)
     opt = SolverFactory("highs")
-    if warm_start is not None:
-        if not _warm_start(opt, sm, warm_start):
-            notes.append(f"warm start from {warm_start.method} does not fit this model; not used")
-        else:
-            notes.append(f"warm-started from {warm_start.method}")
     t1 = time.perf_counter()
-    res = opt.solve(
-        sm.model,
-        time_limit=time_limit,
-        rel_gap=0.0 if gap is None else gap,
-        abs_gap=1e-9 if gap is None else None,
-        threads=threads,
-        load_solutions=False,
-        raise_exception_on_nonoptimal_result=False,
-    )
-    wall = time.perf_counter() - t1
-    tc = res.termination_condition
+    best_bound, res, tc, rounds, total_nodes = None, None, None, 0, 0
     plan = None
-    if res.incumbent_objective is not None:
+    while True:
+        if warm_start is not None:
+            ok = _warm_start(opt, sm, warm_start)
+            if rounds == 0:
+                notes.append(f"warm-started from {warm_start.method}" if ok
+                             else f"warm start from {warm_start.method} does not fit this model; not used")
+        left = None if time_limit is None else max(time_limit - (time.perf_counter() - t1), 0.01)
+        res = opt.solve(
+            sm.model,
+            time_limit=left,
+            rel_gap=0.0 if gap is None else gap,
+            abs_gap=1e-9 if gap is None else None,
+            threads=threads,
+            load_solutions=False,
+            raise_exception_on_nonoptimal_result=False,
+        )
+        tc = res.termination_condition
+        total_nodes += int(getattr(res.extra_info, "mip_node_count", 0) or 0)
+        bound = res.objective_bound
+        if tc == TerminationCondition.provenInfeasible:
+            bound = math.inf
+        if bound is not None:
+            best_bound = bound if best_bound is None else max(best_bound, bound)
+        if res.incumbent_objective is None:
+            break
         res.solution_loader.load_vars()
         plan = stage_plan_from_model(sm, f"stage-milp-{options.variant}")
-    nodes = getattr(res.extra_info, "mip_node_count", None)
+        rounds += 1
+        if options.variant != "lower" or rounds > oa_rounds or tc != TerminationCondition.convergenceCriteriaSatisfied:
+            break
+        if time_limit is not None and time.perf_counter() - t1 >= time_limit:
+            break
+        if _tangent_cuts(sm) == 0:
+            break
+    if oa_rounds and options.variant == "lower":
+        notes.append(f"{rounds} solve rounds with {len(sm.model.oa) if hasattr(sm.model, 'oa') else 0} tangent cuts")
+    wall = time.perf_counter() - t1
     proven = tc == TerminationCondition.convergenceCriteriaSatisfied and (gap is None or gap == 0)
-    bound = res.objective_bound
-    if tc == TerminationCondition.provenInfeasible:
-        bound = math.inf
     run = MilpRun(
         variant=options.variant,
         status=tc.name,
         objective=res.incumbent_objective,
-        bound=None if bound is None else float(bound),
-        nodes=None if nodes is None else int(nodes),
+        bound=None if best_bound is None else float(best_bound),
+        nodes=total_nodes,
         wall_s=wall,
         build_s=build_s,
         stage_plan=plan,
@@ -343,6 +420,7 @@ def solve_stage_milp(
     warm_start: StagePlan | None = None,
     heuristics: tuple[str, ...] = ("pmtp", "cstp"),
     variants: tuple[str, ...] = ("lower", "upper"),
+    oa_rounds: int = 10,
 ) -> SolveResult:
     """The certified sandwich of the stage model (module docstring).
 
@@ -407,7 +485,8 @@ def solve_stage_milp(
     start = warm_start if warm_start is not None else heur_plans.get("pmtp")
     for variant in variants:
         run, n = solve_milp(instance, replace(base, variant=variant), time_limit=time_limit, gap=gap,
-                            threads=threads, warm_start=start if variant == "lower" else None)
+                            threads=threads, warm_start=start if variant == "lower" else None,
+                            oa_rounds=oa_rounds if variant == "lower" else 0)
         notes.extend(f"{variant}: {x}" for x in n)
         runs.append(run)
         if run.stage_plan is not None:
@@ -430,7 +509,7 @@ def solve_stage_milp(
         gap_v = max(0.0, (upper - lower) / upper)
     if upper is not None and lower is not None and lower > upper + 1e-6 * max(1.0, upper):
         notes.append(f"WARNING: lower bound {lower:.6f} exceeds upper bound {upper:.6f}")
-    if upper is not None and gap_v is not None and gap_v <= 1e-6:
+    if upper is not None and gap_v is not None and gap_v <= OPTIMAL_GAP:
         status = "optimal"
     elif upper is not None:
         status = "feasible"
@@ -440,7 +519,8 @@ def solve_stage_milp(
         status = "no_plan"
     opts = dict(formulation="stage-milp", assignment=assignment, time_limit=time_limit, gap=gap, threads=threads,
                 polygon=polygon, stages=S, flow=flow, d_safe=d_safe, motion_only=motion_only, cuts=cuts,
-                symmetry=symmetry, refine=refine, warm_start=start.method if start is not None else None)
+                symmetry=symmetry, refine=refine, warm_start=start.method if start is not None else None,
+                oa_rounds=oa_rounds)
     return SolveResult(
         status=status, lower_bound=lower, upper_bound=upper, gap=gap_v, t_low=t_low, plan=best_plan,
         plan_source=best_src, runs=tuple(runs), candidates=tuple(candidates),

@@ -2,11 +2,9 @@
 
 from __future__ import annotations
 
-import math
-
 import pytest
 
-from formulations.solve import solve_milp, solve_stage_milp
+from formulations.solve import OPTIMAL_GAP, solve_milp, solve_stage_milp
 from formulations.stage_milp import MilpOptions, build_stage_milp
 from heuristics.base import run_method
 from heuristics.bound import lower_bound
@@ -59,8 +57,8 @@ def test_certified_sandwich_on_tiny_instances(k, m, seed):
     assert res.lower_bound <= res.upper_bound + 1e-6
     assert res.lower_bound >= lb.t_low - 1e-9  # region mode: at least T_low
     assert verify(inst, res.plan).feasible
-    # the sandwich closes to the polygon's error at most (J = 32: 1 - cos(pi/32) = 0.48 %)
-    assert res.gap <= 1 - math.cos(math.pi / 32)
+    # tangent cuts close the polygon's error (up to 1 - cos(pi/32) = 0.48 % without them): proven optimal
+    assert res.status == "optimal" and res.gap <= OPTIMAL_GAP
     # no heuristic plan that fits the model beats the upper bound
     for c in res.candidates:
         if c.counted:
@@ -110,3 +108,19 @@ def test_bad_options():
         solve_stage_milp(inst, time_limit=-1)
     with pytest.raises(InputError, match="flow = 'triple'"):
         MilpOptions(flow="triple")
+
+
+def test_tangent_cuts_close_the_polygon_gap():
+    inst = generate_instance(4, 2, 1)
+    plain = solve_stage_milp(inst, time_limit=30, refine=True, oa_rounds=0)
+    oa = solve_stage_milp(inst, time_limit=30, refine=True)
+    assert plain.gap > 1e-3  # the J-gon alone leaves 0.16 % here
+    assert oa.lower_bound >= plain.lower_bound - 1e-9
+    assert oa.status == "optimal" and oa.upper_bound == pytest.approx(plain.upper_bound, rel=1e-9)
+
+
+def test_refinement_never_loses():
+    inst = generate_instance(5, 2, 3)
+    raw = solve_stage_milp(inst, time_limit=30, refine=False)
+    ref = solve_stage_milp(inst, time_limit=30, refine=True)
+    assert ref.upper_bound <= raw.upper_bound + 1e-9
