@@ -104,7 +104,9 @@ def main(argv: list[str] | None = None) -> None:
     lines = [
         "# Independent check of the stage MILP: SCIP on the exported MPS",
         "",
-        f"Command: `python -m benchmarks.cross_check --out results`; time limit {args.time_limit:.0f} s per solve; "
+        f"Command: `python -m benchmarks.cross_check --out {args.out}{' --quick' if args.quick else ''}"
+        f"{'' if args.time_limit == 300.0 else f' --time-limit {args.time_limit:g}'}`; "
+        f"time limit {args.time_limit:.0f} s per solve; "
         f"agreement means optima equal to {REL_TOL:g} relative. Instances from "
         "`seamless.generate.generate_instance(K, M, seed)`, region assignment, J = 32, multi-commodity flow, "
         "cuts and symmetry breaking on.",
