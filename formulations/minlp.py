@@ -76,7 +76,7 @@ reports no dual bound otherwise (a time limit: ``lower_bound = None``; the
 best bound Cbc prints is recorded in the notes only).
 
 ``d_safe`` (eq. 14) is not modelled (nonconvex), like the MILP's default; the
-plan read back goes through :func:`formulations.solve._count_plan`, which
+plan read back goes through :class:`formulations.solve.BestPlan`, which
 repairs a separation breach or does not count the plan. ``polygon`` and
 ``threads`` are accepted for a common signature and ignored (the norms are
 exact; B-BB runs on one thread).
@@ -103,7 +103,7 @@ from typing import Any
 
 import numpy as np
 
-from formulations.solve import Candidate, MilpRun, SolveResult, _count_plan, _tree_from
+from formulations.solve import BestPlan, Candidate, MilpRun, SolveResult, _tree_from
 from formulations.stage_milp import position_box
 from seamless.errors import InputError
 from seamless.instance import Instance
@@ -219,13 +219,14 @@ def add_variables(mm: MinlpModel) -> None:
                 # w lies in (1 - sum y) B (+ the slab) and B holds the origin: B's bounds bound w
                 mm.var("w", (m, s, c), min(lo[c], 0.0) - SLAB, max(hi[c], 0.0) + SLAB)
         hmax = float(inst.hover.max()) if inst.num_cps else 0.0
-        mm.var("tau", s, 0.0, hmax / mm.time_unit)
-        mm.var("f", s, 0.0, float(np.hypot(*(hi - lo))))  # a flight is at most the box's diagonal
+        # upper bounds that no optimum needs, widened by the slab so that no row pins them
+        mm.var("tau", s, 0.0, hmax / mm.time_unit + SLAB)
+        mm.var("f", s, 0.0, float(np.hypot(*(hi - lo))) + SLAB)  # a flight is at most the box's diagonal
         for e in mm.edges:
             mm.var("a", (e, s), 0.0, 1.0, discrete=True)
         for i, j in mm.edges:
-            mm.var("g", (i, j, s), 0.0, float(M))
-            mm.var("g", (j, i, s), 0.0, float(M))
+            mm.var("g", (i, j, s), 0.0, float(M) + SLAB)
+            mm.var("g", (j, i, s), 0.0, float(M) + SLAB)
         if not mm.motion_only:
             mm.var("used", s, 0.0, 1.0, discrete=True)
 
@@ -239,11 +240,12 @@ def each_cp_served_once(mm: MinlpModel) -> None:
     optimum is the same, and the plan read back keeps the first service
     (:func:`stage_plan_from_solution`). The inequality spares Ipopt the
     implicit equalities ``y = 0`` that an equality row creates at every node
-    where one of its binaries is fixed at 1.
+    where one of its binaries is fixed at 1 (and ``1 - SLAB`` for the same
+    reason where all but one are fixed at 0; the same for binary ``y``).
     """
     for k in range(mm.instance.num_cps):
         expr = sum(mm.sym("y", (m, kk, s)) for (m, kk) in mm.pairs if kk == k for s in range(mm.num_stages))
-        mm.row("served_once", expr, 1.0, math.inf)
+        mm.row("served_once", expr, 1.0 - SLAB, math.inf)
 
 
 def one_cp_at_a_time(mm: MinlpModel) -> None:
@@ -387,7 +389,7 @@ def backhaul_tree_as_flow(mm: MinlpModel) -> None:
             inn = sum(mm.sym("g", (i, j, s)) for (i, j) in arcs if j == n)
             rhs = float(M) if n == 0 else -1.0
             mm.row("g_balance", out - inn, rhs, rhs)
-        mm.row("tree_size", sum(mm.sym("a", (e, s)) for e in mm.edges), float(M), math.inf)
+        mm.row("tree_size", sum(mm.sym("a", (e, s)) for e in mm.edges), float(M) - SLAB, math.inf)
 
 
 def motion_only_stages(mm: MinlpModel) -> None:
@@ -406,7 +408,7 @@ def motion_only_stages(mm: MinlpModel) -> None:
         used = mm.sym("used", s)
         for (m, k) in mm.pairs:
             mm.row("used_if_serving", used - mm.sym("y", (m, k, s)), -SLAB, math.inf)
-        mm.row("serving_if_used", used - sum(mm.sym("y", (m, k, s)) for (m, k) in mm.pairs), -math.inf, 0.0)
+        mm.row("serving_if_used", used - sum(mm.sym("y", (m, k, s)) for (m, k) in mm.pairs), -math.inf, SLAB)
         prev = (s - 1) % S
         for m in range(mm.instance.num_uavs):
             for c in range(2):
@@ -436,7 +438,7 @@ def break_symmetry(mm: MinlpModel) -> None:
             mm.lbx[i] = mm.ubx[i] = 1.0 if (m == first and s == 0) else 0.0
     if not mm.motion_only:
         for s in range(mm.num_stages - 1):
-            mm.row("sym_used_first", mm.sym("used", s) - mm.sym("used", s + 1), 0.0, math.inf)
+            mm.row("sym_used_first", mm.sym("used", s) - mm.sym("used", s + 1), -SLAB, math.inf)
 
 
 def add_valid_cuts(mm: MinlpModel, t_low: float | None, tour_bounds: tuple[float, ...] | None) -> None:
@@ -832,15 +834,8 @@ def solve_minlp(
                      symmetry=symmetry, t_low=t_low, tour_bounds=tour_bounds)
     build_s = time.perf_counter() - t0
 
-    best_plan, best_T, best_src = None, math.inf, None
-
-    def offer(plan: StagePlan | None, source: str) -> None:
-        nonlocal best_plan, best_T, best_src
-        if plan is None:
-            return
-        p, T = _count_plan(instance, plan, source, candidates)
-        if p is not None and T < best_T - 1e-9:
-            best_plan, best_T, best_src = p, T, source
+    best = BestPlan(instance, candidates)
+    offer = best.offer
 
     cutoff = None
     x0, unfit = _initial_point(mm, warm_start)
@@ -902,7 +897,7 @@ def solve_minlp(
             lower = proven_lower_bound(warm_start.completion_time(instance), gap)
             notes.append("Bonmin found nothing below the warm start's cutoff: the warm start is optimal "
                          "up to the tolerances")
-    upper = best_T if best_plan is not None else None
+    upper = best.T if best.plan is not None else None
     gap_v = None
     if lower is not None and upper is not None and upper > 0 and math.isfinite(lower):
         gap_v = max(0.0, (upper - lower) / upper)
@@ -929,8 +924,8 @@ def solve_minlp(
                 d_safe=d_safe, motion_only=motion_only, cuts=cuts, symmetry=symmetry, refine=refine,
                 eps_m=EPS_M, isolate=isolate, warm_start=None if warm_start is None else warm_start.method)
     return SolveResult(
-        status=status, lower_bound=lower, upper_bound=upper, gap=gap_v, t_low=t_low, plan=best_plan,
-        plan_source=best_src, runs=(run,), candidates=tuple(candidates), wall_s=time.perf_counter() - t0,
+        status=status, lower_bound=lower, upper_bound=upper, gap=gap_v, t_low=t_low, plan=best.plan,
+        plan_source=best.source, runs=(run,), candidates=tuple(candidates), wall_s=time.perf_counter() - t0,
         options=opts, notes=tuple(notes),
     )
 

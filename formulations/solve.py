@@ -402,6 +402,24 @@ def _count_plan(instance: Instance, plan: StagePlan, source: str, candidates: li
     return None, None
 
 
+class BestPlan:
+    """The best verified plan offered so far, and every candidate's fate."""
+
+    def __init__(self, instance: Instance, candidates: list[Candidate]) -> None:
+        self.instance, self.candidates = instance, candidates
+        self.plan: StagePlan | None = None
+        self.T = math.inf
+        self.source: str | None = None
+
+    def offer(self, plan: StagePlan | None, source: str) -> None:
+        """Verify ``plan`` (repairing ``d_safe`` if needed) and keep it if it is the best so far."""
+        if plan is None:
+            return
+        p, T = _count_plan(self.instance, plan, source, self.candidates)
+        if p is not None and T < self.T - 1e-9:
+            self.plan, self.T, self.source = p, T, source
+
+
 def solve_stage_milp(
     instance: Instance,
     *,
@@ -441,15 +459,8 @@ def solve_stage_milp(
     S = stages if stages is not None else max(instance.num_cps, 1)
     notes: list[str] = []
     candidates: list[Candidate] = []
-    best_plan, best_T, best_src = None, math.inf, None
-
-    def offer(plan: StagePlan | None, source: str) -> None:
-        nonlocal best_plan, best_T, best_src
-        if plan is None:
-            return
-        p, T = _count_plan(instance, plan, source, candidates)
-        if p is not None and T < best_T - 1e-9:
-            best_plan, best_T, best_src = p, T, source
+    best = BestPlan(instance, candidates)
+    offer = best.offer
 
     t_low = None
     tour_bounds = None
@@ -503,7 +514,7 @@ def solve_stage_milp(
         lower = lower_run.bound
     if t_low is not None:
         lower = t_low if lower is None else max(lower, t_low)
-    upper = best_T if best_plan is not None else None
+    upper = best.T if best.plan is not None else None
     gap_v = None
     if lower is not None and upper is not None and upper > 0:
         gap_v = max(0.0, (upper - lower) / upper)
@@ -522,8 +533,8 @@ def solve_stage_milp(
                 symmetry=symmetry, refine=refine, warm_start=start.method if start is not None else None,
                 oa_rounds=oa_rounds)
     return SolveResult(
-        status=status, lower_bound=lower, upper_bound=upper, gap=gap_v, t_low=t_low, plan=best_plan,
-        plan_source=best_src, runs=tuple(runs), candidates=tuple(candidates),
+        status=status, lower_bound=lower, upper_bound=upper, gap=gap_v, t_low=t_low, plan=best.plan,
+        plan_source=best.source, runs=tuple(runs), candidates=tuple(candidates),
         wall_s=time.perf_counter() - t0, options=opts, notes=tuple(notes),
     )
 
