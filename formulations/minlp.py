@@ -10,14 +10,14 @@ Variables: :math:`y_{mks} \in \{0,1\}` (UAV *m* collects CP *k* in stage *s*;
 only the owner under ``"region"``), positions :math:`q_{ms} \in B` (the box of
 :func:`formulations.stage_milp.position_box`), the hull offsets :math:`w_{ms}`,
 stage hover :math:`\tau_s \ge 0`, flight :math:`f_s \ge 0`, edge switches
-:math:`a_{es} \in \{0,1\}`, single-commodity flows :math:`g_{ijs} \in [0, M]`
+:math:`a_{es} \in \{0,1\}`, single-commodity flows :math:`g_{ijs} \ge 0`
 and, without motion-only stages, :math:`used_s \in \{0,1\}`.
 
 .. math::
 
     \min\ T = \sum_s \tau_s + \sum_s f_s
 
-    \sum_{m,s} y_{mks} = 1 \ \forall k, \qquad \sum_k y_{mks} \le 1 \ \forall m, s
+    \sum_{m,s} y_{mks} \ge 1 \ \forall k, \qquad \sum_k y_{mks} \le 1 \ \forall m, s
                                                          \qquad \text{(eqs. 7-10)}
 
     q_{ms} = \sum_k p_k y_{mks} + w_{ms},\ w_{ms} \in (1 - \textstyle\sum_k y_{mks}) B
@@ -25,7 +25,7 @@ and, without motion-only stages, :math:`used_s \in \{0,1\}`.
 
     \tau_s \ge \sum_k T_k y_{mks}                        \qquad \text{(eqs. 23-25)}
 
-    \sqrt{\|q_{m,s+1} - q_{ms}\|^2 + \varepsilon^2} - \varepsilon \le v_{max} f_s
+    \|q_{m,s+1} - q_{ms}\|^2 \le (v_{max} f_s + \varepsilon)^2
                                                          \qquad \text{(eqs. 15, 21-22)}
 
     \|q_{it} - q_{jt}\|^2 - r_e^2 - \bar M_e (1 - a_{es}) \le 0,\ t \in \{s, s+1\}
@@ -34,27 +34,30 @@ and, without motion-only stages, :math:`used_s \in \{0,1\}`.
     g_{ijs} \le M a_{es},\ \text{BS sends } M,\ \text{every UAV keeps } 1,\ \textstyle\sum_e a_{es} \ge M
                                                          \qquad \text{(eqs. 12-13)}
 
-plus the symmetry breaking, the valid cuts and the eq. (24) option, exactly as
-in the MILP (same functions, same arguments for their validity).
+plus the symmetry breaking, the valid cuts and the eq. (24) option of the MILP
+(same functions, same arguments for their validity).
 
 Convexity (why Bonmin's B-BB is exact here)
 -------------------------------------------
-Every constraint is linear or of the form ``h(x) <= 0`` with ``h`` convex in
-*all* variables, binaries included, and the objective is linear; so the
-continuous relaxation (binaries in ``[0, 1]``) at every node of a
-branch-and-bound tree (where some binaries are fixed by bounds) is a convex
-NLP, and any KKT point Ipopt finds is its global optimum:
+Every row is linear, or convex in *all* variables (binaries included), or
+(the flights) a smooth row whose feasible set is convex and whose gradient on
+the set's boundary is a positive multiple of a convex function's; the
+objective is linear. So the continuous relaxation at every node of a branch
+and bound (binaries in ``[0, 1]``, some fixed by bounds) is a convex problem,
+and every KKT point Ipopt converges to is its global optimum (the argument of
+:mod:`formulations.refine`: ``c . (y - x*) = -sum_i mu_i grad h_i(x*) . (y - x*)
+>= -sum_i mu_i (h_i(y) - h_i(x*)) >= 0`` for every feasible ``y``):
 
-* **flight**: ``h = sqrt(||d||^2 + eps^2) - eps - v_max f`` with ``d`` linear
-  in ``q``: the Euclidean norm of the affine map ``(d, eps)`` is convex, and
-  it is smooth everywhere (``eps > 0``), also at ``d = 0`` where a UAV stays
-  put and ``||d||`` itself has no derivative. Since
-  ``||d|| - eps <= sqrt(||d||^2 + eps^2) - eps <= ||d||``, the row *relaxes*
-  the exact ``||d|| <= v_max f`` by at most ``eps`` of flight per transition
-  (``EPS_M`` metres; :data:`EPS_M`): the model's objective never exceeds the
-  exact stage model's, which keeps the lower bound valid. The plan read back
-  has its flights recomputed from its positions (:meth:`StagePlan.flights`),
-  so its completion time is exact.
+* **flight**: ``g = ||d||^2 - (f + eps)^2`` with ``d = q_{m,s+1} - q_{m,s}``
+  and ``f >= 0`` (scaled, ``v_max = 1``). On ``f >= 0`` the set ``g <= 0``
+  is the convex cone ``||d|| <= f + eps``; on its boundary
+  ``||d|| = f + eps >= eps > 0``, where ``grad g = 2 (d, -(f + eps)) =
+  2 (f + eps) grad h`` for the convex ``h = ||d|| - f - eps``. Unlike
+  ``||d|| <= f`` or ``||d||^2 <= f^2``, the gradient never vanishes (a
+  transition in which nobody moves, ``d = 0, f = 0``, is no apex), and unlike
+  ``sqrt(||d||^2 + eps^2) - eps <= f`` the curvature does not grow like
+  ``1 / eps``: both made Ipopt fail on these NLPs. The row *relaxes* the
+  exact flight by at most ``eps`` per transition (:data:`EPS_M` = 1 mm).
 * **range**: ``h = ||q_i - q_j||^2 - r^2 - Mbar (1 - a)``: a convex quadratic
   in ``q`` plus a linear function of ``a``, so jointly convex in ``(q, a)``.
   For ``a = 1`` it is the exact range, for ``a = 0`` it must be void on the
@@ -66,14 +69,44 @@ NLP, and any KKT point Ipopt finds is its global optimum:
 * everything else (assignment, hull form, hover, flows, cuts, symmetry,
   eq. 24) is linear, written as in :mod:`formulations.stage_milp`.
 
+Numerics: what Ipopt needs at every node
+----------------------------------------
+A branch and bound fixes binaries by bounds, and an interior-point method
+is fragile where the rows then leave no interior or are dependent; on the
+first version of this model Ipopt called feasible nodes infeasible, or failed,
+in a few percent of the node NLPs, which made Bonmin prune optima and report
+wrong ones. Hence (each keeps the optimum of the exact model up to
+``SLAB``-sized relaxations; :data:`SLAB` = 1e-7 in scaled units, 0.3 mm):
+
+* rows that would pin variables get ``SLAB`` of slack: one CP at a time,
+  the hull offsets ``w``, the flow capacities of off edges (their total stays
+  far below the one unit a UAV needs, so connectivity is exact for binary
+  ``a``), the tree size, the eq. (24) rows; each CP served ``>= 1 - SLAB``
+  rather than ``= 1`` (:func:`each_cp_served_once`); upper bounds no optimum
+  needs (``tau``, ``f``, ``g``) are widened by ``SLAB``;
+* no dependent equalities (the BS's flow balance, the sum of the others, is
+  left out) and no duplicates of bounds (the hull rows on a box side at 0,
+  the valid cuts merged into one row per left side); the symmetry breaking
+  is written as fixed bounds;
+* Bonmin's own Ipopt defaults for MINLP are set back to Ipopt's
+  (:func:`bonmin_options`).
+
+On 2,700 node NLPs with binaries fixed at an optimum's values (so feasible),
+Ipopt then reported none infeasible and failed on none (19 false
+infeasibilities with Bonmin's defaults).
+
+Certificates
+------------
 Bonmin's ``B-BB`` is a branch and bound whose node bounds are these NLP
 relaxations solved by Ipopt; for a convex MINLP it is an exact algorithm, up
 to the tolerances listed in :func:`bonmin_options`. When it ends with
-``SUCCESS`` the optimum is proven, and ``lower_bound = objective - slack``
-with the slack the sum of the absolute gap, the cutoff decrement, the NLP
-slack and the relative gap (:func:`proven_lower_bound`). Bonmin through CasADi
-reports no dual bound otherwise (a time limit: ``lower_bound = None``; the
-best bound Cbc prints is recorded in the notes only).
+``SUCCESS`` and its log shows no failed node NLP, the optimum is proven, and
+``lower_bound = objective - slack`` (:func:`proven_lower_bound`); the model
+relaxes the exact one (``eps``, ``SLAB``), so this bounds the exact stage
+model. Bonmin through CasADi reports no dual bound otherwise (time limit,
+failures: ``lower_bound = None``; the best bound Cbc prints is recorded in the
+notes only). The upper bound is always a verified plan, its completion time
+recomputed exactly.
 
 ``d_safe`` (eq. 14) is not modelled (nonconvex), like the MILP's default; the
 plan read back goes through :class:`formulations.solve.BestPlan`, which
@@ -98,6 +131,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -121,7 +155,10 @@ __all__ = [
 ]
 
 EPS_M = 1e-3
-"""Smoothing ``eps`` of the flight rows, in metres (the relaxation is at most this per transition)."""
+"""``eps`` of the flight rows, in metres: the model's flights are relaxed by at most this per transition."""
+
+MERGE_TOL_M = 0.01
+"""Metres within which a slot that serves nothing counts as an idle copy of the stage before it."""
 
 ABS_GAP_S = 1e-5
 """Bonmin's absolute gap (``allowable_gap``) and cutoff decrement (``cutoff_decr``), in seconds."""
@@ -129,10 +166,12 @@ ABS_GAP_S = 1e-5
 NLP_SLACK_S = 1e-5
 """Allowance for Ipopt's tolerance in a node bound, in seconds (added to the proven lower bound's slack)."""
 
-FLIGHT_FORM = "quadratic"
-
-SLAB = 1e-6
+SLAB = 1e-7
 """Slack (scaled units) on the rows that would otherwise pin variables at every node (module docstring)."""
+
+OPTIMAL_GAP = 1e-5
+"""Relative gap (or ``10 ABS_GAP_S`` absolute) within which a proven result is called ``optimal``: the
+model's relaxations (``EPS_M``, ``SLAB``) and tolerances leave its bound a few 1e-6 below the exact optimum."""
 
 IPOPT_TOL = 1e-8
 """Ipopt's tolerance inside Bonmin, in the scaled units."""
@@ -306,26 +345,23 @@ def stage_lasts_longest_hover(mm: MinlpModel) -> None:
 def flight_covers_every_uav(mm: MinlpModel) -> None:
     r"""All UAVs fly to the next stage together; the farthest sets :math:`f_s` (eqs. 15, 21-22).
 
-    The exact norm in smooth convex form:
-    :math:`\sqrt{\|q_{m,s+1} - q_{ms}\|^2 + \varepsilon^2} - \varepsilon \le v_{max} f_s`
-    (``v_max = 1`` in the scaled units). Convex (a norm of an affine map minus
-    a linear function), differentiable at ``d = 0``, and a relaxation of the
-    exact row by at most ``eps`` (module docstring).
+    :math:`\|q_{m,s+1} - q_{ms}\|^2 - (v_{max} f_s + \varepsilon)^2 \le 0` with
+    :math:`f_s \ge 0` (``v_max = 1`` in the scaled units): on ``f >= 0`` its
+    feasible set is the convex cone ``||d|| <= f + eps``, a relaxation of the
+    exact ``||d|| <= f`` by ``eps`` (:data:`EPS_M` metres) of flight. The row
+    is smooth, and on the boundary of its set ``||d|| = f + eps >= eps > 0``,
+    so its gradient never vanishes there; it is a positive multiple of the
+    gradient of the convex ``||d|| - f - eps`` (module docstring).
     """
-    import casadi as ca
-
     inst, S = mm.instance, mm.num_stages
     eps = EPS_M / mm.length
     for s in range(S):
         t = (s + 1) % S
+        f = mm.sym("f", s)
         for m in range(inst.num_uavs):
             dx = mm.sym("q", (m, t, 0)) - mm.sym("q", (m, s, 0))
             dy = mm.sym("q", (m, t, 1)) - mm.sym("q", (m, s, 1))
-            f = mm.sym("f", s)
-            if FLIGHT_FORM == "sqrt":
-                mm.row("flight", ca.sqrt(dx * dx + dy * dy + eps * eps) - eps - f, -math.inf, 0.0)
-            else:
-                mm.row("flight", dx * dx + dy * dy - f * f - 2 * eps * f, -math.inf, 0.0)
+            mm.row("flight", dx * dx + dy * dy - (f + eps) * (f + eps), -math.inf, 0.0)
 
 
 def range_big_m(mm: MinlpModel, i: int, j: int) -> float:
@@ -371,7 +407,8 @@ def backhaul_tree_as_flow(mm: MinlpModel) -> None:
     """Every transition's switched-on edges connect the UAVs to the BS (eqs. 12-13).
 
     Single commodity, as the MILP's ``flow="single"``: the BS sends ``M``
-    units, every UAV keeps one, an arc carries at most ``M`` where its edge
+    units, every UAV keeps one (the BS's balance row, the sum of the UAVs',
+    is left out: Ipopt needs independent equalities), an arc carries at most ``M`` where its edge
     is on (and ``SLAB`` where it is off, which keeps an interior for Ipopt:
     all off arcs together carry less than the one unit a UAV needs, so for
     binary ``a`` every UAV is still joined to the BS by on edges). Some
@@ -384,11 +421,10 @@ def backhaul_tree_as_flow(mm: MinlpModel) -> None:
         for (i, j) in arcs:
             e = (min(i, j), max(i, j))
             mm.row("g_cap", mm.sym("g", (i, j, s)) - M * mm.sym("a", (e, s)), -math.inf, SLAB)
-        for n in range(M + 1):
+        for n in range(1, M + 1):  # the BS's row is the sum of these: dropped, so the equalities are independent
             out = sum(mm.sym("g", (i, j, s)) for (i, j) in arcs if i == n)
             inn = sum(mm.sym("g", (i, j, s)) for (i, j) in arcs if j == n)
-            rhs = float(M) if n == 0 else -1.0
-            mm.row("g_balance", out - inn, rhs, rhs)
+            mm.row("g_balance", out - inn, -1.0, -1.0)
         mm.row("tree_size", sum(mm.sym("a", (e, s)) for e in mm.edges), float(M) - SLAB, math.inf)
 
 
@@ -574,20 +610,25 @@ def _initial_point(mm: MinlpModel, plan: StagePlan | None) -> tuple[np.ndarray, 
 def stage_plan_from_solution(mm: MinlpModel, x: np.ndarray, method: str = "minlp") -> StagePlan | None:
     """The stage plan of a solution vector, like :func:`formulations.solve.stage_plan_from_model`.
 
-    Serve pairs from binaries > 0.5, served positions snapped exactly onto
-    their CPs, tree = BFS tree of the switched-on edges (``None`` if they do
-    not span). A slot that serves nothing and moves nobody is merged into the
-    stage before it, which then takes the *later* slot's tree: that tree is in
-    range at the merged positions and at the next stage, so it covers the
-    merged stage's outgoing transition.
+    Serve pairs from binaries > 0.5 (a CP served twice keeps its first
+    service, see :func:`each_cp_served_once`), served positions snapped
+    exactly onto their CPs, tree = BFS tree of the switched-on edges (``None``
+    if they do not span). A slot that serves nothing and moves nobody (within
+    :data:`MERGE_TOL_M`: the model's relaxations let a UAV drift by about
+    ``EPS_M`` in a transition of zero flight) is merged into the stage before
+    it, which then takes the *later* slot's tree: that tree is in range at the
+    merged positions and at the next stage, so it covers the merged stage's
+    outgoing transition.
     """
     inst, S, M = mm.instance, mm.num_stages, mm.instance.num_uavs
     bs = np.asarray(inst.bs, float)
     ix = mm.index
     raw = []
+    done: set[int] = set()
     for s in range(S):
         xy = np.array([[x[ix["q"][(m, s, c)]] for c in range(2)] for m in range(M)]) * mm.length + bs
-        serve = tuple(sorted((m, k) for (m, k) in mm.pairs if x[ix["y"][(m, k, s)]] > 0.5))
+        serve = tuple(sorted((m, k) for (m, k) in mm.pairs if x[ix["y"][(m, k, s)]] > 0.5 and k not in done))
+        done.update(k for _, k in serve)
         for m, k in serve:
             xy[m] = inst.cp_xy[k]
         tree = _tree_from([e for e in mm.edges if x[ix["a"][(e, s)]] > 0.5], M)
@@ -596,7 +637,7 @@ def stage_plan_from_solution(mm: MinlpModel, x: np.ndarray, method: str = "minlp
         raw.append(Stage(xy, serve, tree))
 
     def idle_copy(st: Stage, prev: Stage) -> bool:
-        return not st.serve and np.allclose(st.xy, prev.xy, rtol=0.0, atol=1e-6)
+        return not st.serve and np.allclose(st.xy, prev.xy, rtol=0.0, atol=MERGE_TOL_M)
 
     keep: list[Stage] = [raw[0]]
     for st in raw[1:]:
@@ -612,7 +653,7 @@ def stage_plan_from_solution(mm: MinlpModel, x: np.ndarray, method: str = "minlp
 
 # -- Bonmin ----------------------------------------------------------------------------
 def bonmin_options(mm: MinlpModel, *, time_limit: float | None, gap: float | None,
-                   cutoff: float | None) -> dict[str, Any]:
+                   cutoff: float | None, extra: Mapping[str, Any] | None = None) -> dict[str, Any]:
     """The Bonmin (and inner Ipopt) options, as CasADi ``nlpsol`` options.
 
     - ``algorithm = B-BB``: NLP-based branch and bound, exact for a convex MINLP.
@@ -621,13 +662,24 @@ def bonmin_options(mm: MinlpModel, *, time_limit: float | None, gap: float | Non
     - ``allowable_gap`` (absolute) and ``cutoff_decr``: :data:`ABS_GAP_S`
       seconds; ``allowable_fraction_gap`` = ``gap`` (0 by default). These
       (with the NLP slack) are what "optimal" means.
-    - ``nlp_failure_behavior = stop``: an NLP that Ipopt cannot solve stops the
-      search rather than fathoming its node, so no node is pruned silently.
+    - ``nlp_failure_behavior = fathom``: a node whose NLP Ipopt cannot solve
+      is dropped instead of ending the whole search (with ``stop``, Bonmin
+      throws and the incumbent is lost). Every such failure appears in the
+      log, and :func:`solve_minlp` then does not trust the proof.
+    - ``num_retry_unsolved_random_point = 2``: a failed NLP is first retried
+      from two random points.
     - ``time_limit``: the whole search (Bonmin measures CPU seconds).
     - ``cutoff``: from a warm start's completion time, if any.
-    - Ipopt: ``tol`` etc. :data:`IPOPT_TOL` in scaled units, ``mu_strategy
-      = monotone`` (robust on these small degenerate NLPs), output off
-      (``print_level 0``, ``sb yes``; Bonmin's own log is captured).
+    - Ipopt: ``tol = constr_viol_tol =`` :data:`IPOPT_TOL` (scaled units),
+      ``bound_relax_factor = 1e-10``, ``max_iter`` :data:`IPOPT_MAX_ITER`;
+      Bonmin's own Ipopt defaults for MINLP (``mu_oracle probing``,
+      ``expect_infeasible_problem yes``, ``required_infeasibility_reduction
+      0.1``, ``gamma_theta 1e-4``) are set back to Ipopt's (``quality-function``,
+      ``no``, ``0.9``, ``1e-5``): on these NLPs they made Ipopt report
+      feasible nodes infeasible several times as often. Output off
+      (``print_level 0``, ``sb yes``); Bonmin's own log (one line per node
+      NLP, ``nlp_log_level 1``) is captured and read.
+    - ``extra``: any further options (Bonmin's or Ipopt's names), last.
     """
     u = mm.time_unit
     o: dict[str, Any] = {
@@ -636,10 +688,16 @@ def bonmin_options(mm: MinlpModel, *, time_limit: float | None, gap: float | Non
         "allowable_gap": ABS_GAP_S / u,
         "allowable_fraction_gap": 0.0 if gap is None else float(gap),
         "cutoff_decr": ABS_GAP_S / u,
-        "nlp_failure_behavior": "stop",
+        "nlp_failure_behavior": "fathom",
+        "num_retry_unsolved_random_point": 2,
         "tol": IPOPT_TOL,
         "constr_viol_tol": IPOPT_TOL,
+        "bound_relax_factor": 1e-10,
         "mu_strategy": "adaptive",
+        "mu_oracle": "quality-function",
+        "expect_infeasible_problem": "no",
+        "required_infeasibility_reduction": 0.9,
+        "gamma_theta": 1e-5,
         "max_iter": IPOPT_MAX_ITER,
         "print_level": 0,
         "sb": "yes",
@@ -650,6 +708,7 @@ def bonmin_options(mm: MinlpModel, *, time_limit: float | None, gap: float | Non
         o["time_limit"] = float(time_limit)
     if cutoff is not None:
         o["cutoff"] = float(cutoff) / u
+    o.update(extra or {})
     return {f"bonmin.{k}": v for k, v in o.items()}
 
 
@@ -700,16 +759,32 @@ class _BonminOutcome:
     detail: str = ""
 
 
-def _nlp_failures(log: str) -> int:
-    """Node NLPs that Ipopt did not solve (``NLP0014I`` lines whose status is neither OPT nor INFEAS)."""
-    bad = 0
+def _nlp_failures(log: str) -> tuple[int, int]:
+    """Node NLPs that Ipopt did not solve, and those it called infeasible at a feasible point.
+
+    Reads Bonmin's ``NLP0014I`` lines (number, status, value, iterations,
+    time): a status other than ``OPT`` or ``INFEAS`` is a failure; ``INFEAS``
+    with a value (the infeasibility Ipopt ended at) below 1e-6 is a suspect
+    claim, the threshold below which Bonmin's own strong branching treats it
+    as unknown. In the runs measured the suspects were children evaluated
+    just after an incumbent of the same value was found (pruned by the
+    cutoff, rightly), so only failures void a proof.
+    """
+    failed = suspect = 0
     for line in log.splitlines():
         if not line.startswith("NLP0014I"):
             continue
-        status = next((t for t in line.split()[1:] if t != "*" and not _NUMBER.match(t)), "")
+        fields = [t for t in line.split()[1:] if t != "*" and not _NUMBER.match(t)]
+        status = fields[0] if fields else ""
         if status not in ("OPT", "INFEAS"):
-            bad += 1
-    return bad
+            failed += 1
+        elif status == "INFEAS":
+            try:
+                if abs(float(fields[1])) < 1e-6:
+                    suspect += 1
+            except (IndexError, ValueError):
+                suspect += 1
+    return failed, suspect
 
 
 def _solve_bonmin(mm: MinlpModel, x0: np.ndarray, opts: dict[str, Any], *, isolate: bool = True,
@@ -782,6 +857,7 @@ def solve_minlp(
     symmetry: bool = True,
     refine: bool = True,
     isolate: bool = True,
+    solver_options: Mapping[str, Any] | None = None,
 ) -> SolveResult:
     """Solve the stage model of P2 with exact norms as a convex MINLP (Bonmin B-BB).
 
@@ -798,7 +874,8 @@ def solve_minlp(
     ``isolate`` runs Bonmin in a child Python process (default): a crash of
     the native solver then becomes a status, and a search that overruns its
     time limit (Bonmin checks it only between nodes) is killed after
-    ``2 time_limit + 60`` s.
+    ``2 time_limit + 60`` s. ``solver_options`` are passed to Bonmin last
+    (Bonmin's or Ipopt's option names, without the ``bonmin.`` prefix).
 
     Returns a :class:`~formulations.solve.SolveResult` whose ``upper_bound`` is
     the best verified plan's completion time and whose ``lower_bound`` is
@@ -853,7 +930,8 @@ def solve_minlp(
     t1 = time.perf_counter()
     kill_after = None if time_limit is None else 2.0 * time_limit + 60.0
     try:
-        out = _solve_bonmin(mm, x0, bonmin_options(mm, time_limit=time_limit, gap=gap, cutoff=cutoff),
+        opts_b = bonmin_options(mm, time_limit=time_limit, gap=gap, cutoff=cutoff, extra=solver_options)
+        out = _solve_bonmin(mm, x0, opts_b,
                             isolate=isolate, kill_after=kill_after)
     except Exception as exc:  # noqa: BLE001 - a solver failure is a result, not an exception
         msg = str(exc).strip().splitlines()
@@ -865,7 +943,7 @@ def solve_minlp(
     m_nodes = _NODES.findall(log)
     if m_nodes:
         nodes = int(m_nodes[-1][1])
-    failures = _nlp_failures(log)
+    failures, _ = _nlp_failures(log)  # "suspect" INFEAS lines are nodes pruned at the cutoff: harmless
     if failures:
         notes.append(f"Ipopt failed on {failures} node NLP(s) (Bonmin log): optimality and infeasibility "
                      "claims are not trusted")
@@ -880,16 +958,18 @@ def solve_minlp(
     proven = status_run == "SUCCESS" and objective is not None and trusted
     infeasible = status_run == "INFEASIBLE" and trusted
     m_best = _BEST_POSSIBLE.findall(log)
-    if not (proven or infeasible) and m_best:
-        notes.append(f"Bonmin ended with {status_run}; the best possible bound in its log, "
+    if status_run not in ("SUCCESS", "INFEASIBLE") and m_best:
+        notes.append(f"Bonmin ended with {status_run}; the last best possible bound in its log, "
                      f"{float(m_best[-1]) * mm.time_unit:.6f} s, is not certified here: lower_bound = None")
+    elif status_run in ("SUCCESS", "INFEASIBLE") and not trusted:
+        notes.append(f"Bonmin ended with {status_run}, but after failed node NLPs: lower_bound = None")
     offer(plan, "minlp")
     if refine and plan is not None:
         offer(_refined(instance, plan, notes), "minlp+refine")
 
     lower = None
     if proven:
-        lower = proven_lower_bound(objective, gap)
+        lower = max(0.0, proven_lower_bound(objective, gap))  # T >= 0 in any case
     elif infeasible:
         if cutoff is None:
             lower = math.inf
@@ -904,7 +984,8 @@ def solve_minlp(
     if upper is not None and lower is not None and lower > upper + 1e-6 * max(1.0, upper):
         notes.append(f"WARNING: lower bound {lower:.6f} exceeds upper bound {upper:.6f}")
     if upper is not None and lower is not None:
-        status = "optimal" if gap_v is not None and gap_v <= max(1e-6, gap or 0.0) else "feasible"
+        close = upper - lower <= max(OPTIMAL_GAP * upper, 10 * ABS_GAP_S, (gap or 0.0) * upper)
+        status = "optimal" if close else "feasible"
     elif upper is not None:
         status = "feasible"
     elif lower == math.inf:
