@@ -20,3 +20,69 @@ def _run(args: argparse.Namespace) -> int:
 
 
 register("reproduce", "reproduce the paper's simulation (section IV) into results/reproduction", _add, _run)
+
+
+# -- seamless bench -----------------------------------------------------------------------------
+def _add_bench(p: argparse.ArgumentParser) -> None:
+    p.add_argument("config", help="benchmark config (TOML or YAML), e.g. benchmarks/configs/default.toml")
+    p.add_argument("--out", help="results folder (default results/bench/NAME)")
+    p.add_argument("--workers", type=int, default=2, help="workers of the local Dask cluster (default 2)")
+    p.add_argument("--scheduler", help="address of a running Dask scheduler to use instead of a local cluster")
+    p.add_argument("--rerun-failed", action="store_true", help="redo tasks whose stored row failed")
+    p.add_argument("--no-report", action="store_true", help="run only; make the report later with bench-report")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def _run_bench(args: argparse.Namespace) -> int:
+    import json
+    import shlex
+    import sys
+    from pathlib import Path
+
+    from benchmarks.config import load_config
+    from benchmarks.runner import run_bench
+    from seamless.errors import InputError
+
+    cfg = load_config(args.config)
+    if args.workers < 1:
+        raise InputError("--workers", args.workers, "at least one worker is needed")
+    out = Path(args.out) if args.out else Path("results/bench") / cfg.name
+    out.mkdir(parents=True, exist_ok=True)
+    command = "seamless bench " + " ".join(shlex.quote(a) for a in sys.argv[2:]) if len(sys.argv) > 2 \
+        else f"seamless bench {args.config}"
+    meta = {"name": cfg.name, "description": cfg.description, "config": str(args.config), "command": command,
+            "reference": cfg.report.reference, "shift": cfg.report.shift, "target": cfg.report.target}
+    (out / "run.json").write_text(json.dumps(meta, indent=2) + "\n")
+    s = run_bench(cfg, out, workers=args.workers, scheduler=args.scheduler, rerun_failed=args.rerun_failed,
+                  progress=not args.no_progress)
+    print(f"{cfg.name}: {s.total} tasks, {s.skipped} already done, {s.ran} run now "
+          f"({s.failed} failed, {s.timeouts} timed out); results in {out}")
+    if not args.no_report:
+        path = _report(out)
+        print(f"report: {path}")
+    return EXIT_OK
+
+
+def _report(out) -> object:
+    import json
+
+    from benchmarks.report import write_report
+
+    meta = json.loads((out / "run.json").read_text())
+    return write_report(out, name=meta["name"], description=meta["description"], command=meta["command"],
+                        reference=meta["reference"], shift=meta["shift"], target=meta["target"])
+
+
+def _add_bench_report(p: argparse.ArgumentParser) -> None:
+    p.add_argument("out", help="results folder of a seamless bench run")
+
+
+def _run_bench_report(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    print(f"report: {_report(Path(args.out))}")
+    return EXIT_OK
+
+
+register("bench", "run a benchmark config on Dask (resumable) and report it", _add_bench, _run_bench)
+register("bench-report", "write the report of a benchmark results folder", _add_bench_report, _run_bench_report)

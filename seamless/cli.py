@@ -204,4 +204,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    # run as ``python -m seamless.cli``: extensions register with the imported module, so use its main
+    from seamless.cli import main as _main
+
+    sys.exit(_main())

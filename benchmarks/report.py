@@ -1,0 +1,425 @@
+"""Reports from benchmark results, apart from running them.
+
+Everything here reads a results table (``results.parquet`` of
+:mod:`benchmarks.store`) and never runs a method:
+
+- :func:`gap_table`: each instance's certified interval from the reference
+  method, and every other method's completion time against it;
+- :func:`shifted_geomean`: shifted geometric means of wall times, the shift
+  stated; a task that did not finish counts at its time limit;
+- :func:`performance_profile`: Dolan-Moré profiles (Dolan and Moré, Math.
+  Program. 91, 2002) of time to a proven result, and of plan quality;
+- :func:`time_to_target` and :func:`primal_integral`: from the incumbents each
+  task reported over time (its trace);
+- :func:`sweep_summary`: completion time against a swept scenario parameter,
+  with 95 % t-intervals over seeds.
+
+:func:`write_report` writes them all as ``report.md`` with figures beside it.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Iterable, Sequence
+
+import numpy as np
+import pandas as pd
+
+__all__ = [
+    "load_results", "gap_table", "shifted_geomean", "performance_profile", "time_to_target",
+    "primal_integral", "sweep_summary", "write_report", "HEURISTICS", "EXACT",
+]
+
+HEURISTICS = ("pmtp", "ttp", "cstp", "refine")
+EXACT = ("stage-milp", "minlp", "time-milp")
+#: A certified gap at most this is "proven optimal" (as formulations.solve.OPTIMAL_GAP).
+PROVEN_GAP = 1e-5
+
+
+def load_results(path: str | Path) -> pd.DataFrame:
+    """The results of a run: a folder (its ``results.parquet``) or a Parquet/CSV file."""
+    p = Path(path)
+    if p.is_dir():
+        p = p / "results.parquet"
+    return pd.read_parquet(p) if p.suffix == ".parquet" else pd.read_csv(p)
+
+
+def _first(s: pd.Series):
+    s = s.dropna()
+    return s.iloc[0] if len(s) else None
+
+
+def _per_instance(df: pd.DataFrame, label: str) -> pd.DataFrame:
+    """One row per instance for ``label``: the median over repetitions (times), the first for bounds."""
+    d = df[df["label"] == label]
+    if d.empty:
+        return pd.DataFrame(columns=["instance"])
+    return d.groupby("instance", sort=False).agg(
+        status=("status", "first"), completion_time=("completion_time", "median"),
+        lower_bound=("lower_bound", "max"), upper_bound=("upper_bound", "min"), gap=("gap", "min"),
+        wall_s=("wall_s", "median"), nodes=("nodes", _first),
+    ).reset_index()
+
+
+def gap_table(df: pd.DataFrame, reference: str) -> pd.DataFrame:
+    """Per instance: ``T_low``, the reference's certified interval, every method against it.
+
+    Columns ``<label>`` hold completion times (heuristics) or upper bounds
+    (exact methods); ``<label>_vs_upper`` is ``(t - U) / U`` against the
+    reference's upper bound ``U`` (a method at or below ``U`` has a gap of at
+    most 0 to the optimum), ``<label>_vs_lower`` is ``(t - L) / t`` against its
+    lower bound ``L``, the most the method can be above the optimum. ``t_low_gap``
+    is ``(U - T_low) / U``: how far below the best plan ``T_low`` lies.
+    """
+    base = df.groupby("instance", sort=False).agg(family=("family", "first"), K=("K", "first"),
+                                                   M=("M", "first")).reset_index()
+    ref = _per_instance(df, reference).rename(columns={
+        "status": "ref_status", "lower_bound": "ref_lower", "upper_bound": "ref_upper", "gap": "ref_gap",
+        "wall_s": "ref_wall_s", "nodes": "ref_nodes"}).drop(columns=["completion_time"])
+    out = base.merge(ref, on="instance", how="left")
+    bound = _per_instance(df[df["method"] == "bound"], _first(df.loc[df["method"] == "bound", "label"]) or "")
+    if not bound.empty:
+        out = out.merge(bound[["instance", "lower_bound"]].rename(columns={"lower_bound": "t_low"}),
+                        on="instance", how="left")
+        out["t_low_gap"] = (out["ref_upper"] - out["t_low"]) / out["ref_upper"]
+    for label in dict.fromkeys(df["label"]):
+        if label == reference or df.loc[df["label"] == label, "method"].iloc[0] == "bound":
+            continue
+        d = _per_instance(df, label)
+        value = d["completion_time"].where(d["completion_time"].notna(), d["upper_bound"])
+        part = pd.DataFrame({"instance": d["instance"], label: value, f"{label}_status": d["status"]})
+        if df.loc[df["label"] == label, "method"].iloc[0] in EXACT:
+            part[f"{label}_lower"] = d["lower_bound"]
+        out = out.merge(part, on="instance", how="left")
+        out[f"{label}_vs_upper"] = (out[label] - out["ref_upper"]) / out["ref_upper"]
+        out[f"{label}_vs_lower"] = (out[label] - out["ref_lower"]) / out[label]
+    return out
+
+
+def shifted_geomean(values: Iterable[float], shift: float) -> float:
+    """``exp(mean(log(t + shift))) - shift``; a shift keeps tiny times from dominating."""
+    v = np.asarray([x for x in values if x is not None and not math.isnan(x)], dtype=float)
+    if v.size == 0:
+        return math.nan
+    return float(np.exp(np.mean(np.log(v + shift))) - shift)
+
+
+def time_summary(df: pd.DataFrame, shift: float) -> pd.DataFrame:
+    """Per label: tasks, finished, timeouts, failures, shifted geometric mean and median of wall time.
+
+    A task that timed out or failed counts at its time limit (so a method
+    cannot look fast by failing).
+    """
+    rows = []
+    for label, d in df.groupby("label", sort=False):
+        t = d["wall_s"].where(d["status"] == "ok", d["time_limit_s"])
+        rows.append({"label": label, "method": d["method"].iloc[0], "tasks": len(d),
+                     "ok": int((d["status"] == "ok").sum()), "timeout": int((d["status"] == "timeout").sum()),
+                     "failed": int((d["status"] == "failed").sum()),
+                     "sgm_wall_s": shifted_geomean(t, shift), "median_wall_s": float(t.median())})
+    return pd.DataFrame(rows)
+
+
+def performance_profile(df: pd.DataFrame, measure: str, labels: Sequence[str] | None = None,
+                        taus: np.ndarray | None = None) -> pd.DataFrame:
+    """Dolan-Moré profile: for each label, the share of instances within ``tau`` of the best.
+
+    ``measure="time"``: wall time of tasks that ended ``ok`` (proven, for the
+    exact methods); ``"quality"``: completion time of the verified plan. An
+    instance a label did not solve has ratio infinity. Only instances that some
+    label solved count. Returns columns ``label``, ``tau``, ``share``.
+    """
+    col = "wall_s" if measure == "time" else "completion_time"
+    d = df if labels is None else df[df["label"].isin(labels)]
+    if measure == "time":  # solved: finished, and for an exact method with its gap closed
+        ok = (d["status"] == "ok") & (~d["method"].isin(EXACT) | (d["gap"] <= PROVEN_GAP))
+    else:
+        ok = d["completion_time"].notna()
+    val = d[col].where(ok).groupby([d["instance"], d["label"]]).median().unstack("label")
+    val = val.dropna(how="all")
+    if val.empty:
+        return pd.DataFrame(columns=["label", "tau", "share"])
+    best = val.min(axis=1)
+    ratio = val.div(best.where(best > 0, np.nan), axis=0).where(best > 0, 1.0).fillna(np.inf)
+    taus = taus if taus is not None else np.unique(np.concatenate([[1.0], ratio.values[np.isfinite(ratio.values)]]))
+    rows = [{"label": lab, "tau": float(tau), "share": float((ratio[lab] <= tau).mean())}
+            for lab in ratio.columns for tau in taus]
+    return pd.DataFrame(rows)
+
+
+def _trace(row) -> list[tuple[float, float | None, float | None]]:
+    raw = row.get("trace") if isinstance(row, dict) else row["trace"]
+    if raw is None or (isinstance(raw, float) and math.isnan(raw)) or raw is pd.NA:
+        return []
+    return [tuple(e) for e in json.loads(raw)]
+
+
+def time_to_target(df: pd.DataFrame, target: float) -> pd.DataFrame:
+    """Per task: the first time its reported incumbent came within ``target`` of the instance's best.
+
+    The best is the smallest completion time any method's verified plan has
+    on the instance. ``NaN`` when the task never got there.
+    """
+    best = df.groupby("instance")["completion_time"].min()
+    rows = []
+    for _, r in df.iterrows():
+        b = best.get(r["instance"])
+        hit = math.nan
+        if b is not None and not math.isnan(b):
+            for t, inc, _ in _trace(r):
+                if inc is not None and inc <= (1 + target) * b:
+                    hit = t
+                    break
+        rows.append({"instance": r["instance"], "label": r["label"], "repetition": r["repetition"],
+                     "time_to_target_s": hit})
+    return pd.DataFrame(rows)
+
+
+def primal_integral(df: pd.DataFrame) -> pd.DataFrame:
+    """Per task: Berthold's primal integral (s) over its time limit, from its trace.
+
+    The primal gap at time ``t`` is 1 with no incumbent, else
+    ``(inc - best) / max(inc, best)`` with ``best`` the instance's best plan;
+    the integral runs from 0 to the task's time limit, the last incumbent
+    holding to the end. Small is good; a method that never finds a plan scores
+    its whole time limit.
+    """
+    best = df.groupby("instance")["completion_time"].min()
+    rows = []
+    for _, r in df.iterrows():
+        b, limit = best.get(r["instance"]), float(r["time_limit_s"])
+        events = [(min(t, limit), inc) for t, inc, _ in _trace(r) if inc is not None]
+        total, last_t, last_gap = 0.0, 0.0, 1.0
+        for t, inc in events:
+            total += last_gap * (t - last_t)
+            last_t, last_gap = t, (inc - b) / max(inc, b) if b and not math.isnan(b) else 1.0
+        total += last_gap * (limit - last_t)
+        rows.append({"instance": r["instance"], "label": r["label"], "repetition": r["repetition"],
+                     "primal_integral_s": total})
+    return pd.DataFrame(rows)
+
+
+def sweep_summary(df: pd.DataFrame) -> pd.DataFrame:
+    """Completion time against each swept parameter: mean, 95 % t-interval, seeds, per label."""
+    from scipy import stats
+
+    d = df[df["sweep_param"].notna() & df["completion_time"].notna()]
+    if d.empty:
+        return pd.DataFrame(columns=["family", "sweep_param", "sweep_value", "label", "n", "mean", "ci95"])
+    # repetitions of a seed are one measurement
+    per_seed = d.groupby(["family", "sweep_param", "sweep_value", "label", "instance"])["completion_time"].median()
+    g = per_seed.groupby(["family", "sweep_param", "sweep_value", "label"])
+    out = g.agg(n="count", mean="mean", sd="std").reset_index()
+    out["ci95"] = [stats.t.ppf(0.975, n - 1) * sd / math.sqrt(n) if n > 1 else math.nan
+                   for n, sd in zip(out["n"], out["sd"])]
+    return out.drop(columns=["sd"])
+
+
+# -- figures --------------------------------------------------------------------------------------
+def plot_profile(prof: pd.DataFrame, title: str, path: Path | None = None, ax=None):
+    import matplotlib
+
+    matplotlib.use("Agg") if path is not None else None
+    import matplotlib.pyplot as plt
+
+    own = ax is None
+    if own:
+        fig, ax = plt.subplots(figsize=(6, 4))
+    for lab, d in prof.groupby("label", sort=False):
+        ax.step(d["tau"], d["share"], where="post", label=lab)
+    ax.set_xscale("log")
+    ax.set_xlabel("tau (ratio to the best on the instance)")
+    ax.set_ylabel("share of instances")
+    ax.set_ylim(0, 1.02)
+    ax.set_title(title)
+    ax.legend(fontsize=8)
+    if own and path is not None:
+        fig.tight_layout()
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+    return ax
+
+
+def plot_sweep(summary: pd.DataFrame, family: str, param: str, path: Path | None = None, ax=None):
+    import matplotlib.pyplot as plt
+
+    own = ax is None
+    if own:
+        fig, ax = plt.subplots(figsize=(6, 4))
+    d = summary[(summary["family"] == family) & (summary["sweep_param"] == param)]
+    for lab, g in d.groupby("label", sort=False):
+        g = g.sort_values("sweep_value")
+        ax.plot(g["sweep_value"], g["mean"], marker="o", label=lab)
+        ci = g["ci95"].fillna(0.0)
+        ax.fill_between(g["sweep_value"], g["mean"] - ci, g["mean"] + ci, alpha=0.2)
+    ax.set_xlabel(param)
+    ax.set_ylabel("completion time (s), mean and 95 % CI")
+    ax.set_title(family)
+    ax.legend(fontsize=8)
+    if own and path is not None:
+        fig.tight_layout()
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+    return ax
+
+
+# -- Markdown -------------------------------------------------------------------------------------
+def _fmt(x, nd: int = 1, pct: bool = False) -> str:
+    if x is None or (isinstance(x, float) and math.isnan(x)) or x is pd.NA:
+        return "n/a"
+    try:
+        if pd.isna(x):
+            return "n/a"
+    except (TypeError, ValueError):
+        pass
+    if isinstance(x, str):
+        return x
+    return f"{100 * x:.{nd}f} %" if pct else f"{x:.{nd}f}"
+
+
+def _md(df: pd.DataFrame, cols: Sequence[tuple[str, str, int | None, bool]]) -> list[str]:
+    head = "| " + " | ".join(h for _, h, _, _ in cols) + " |"
+    sep = "|" + "|".join("---" for _ in cols) + "|"
+    lines = [head, sep]
+    for _, r in df.iterrows():
+        cells = []
+        for c, _, nd, pct in cols:
+            v = r.get(c)
+            cells.append(str(v) if nd is None and not pct and v is not None and not pd.isna(v)
+                         else _fmt(v, nd if nd is not None else 2, pct))
+        lines.append("| " + " | ".join(cells) + " |")
+    return lines
+
+
+def _environment_lines(df: pd.DataFrame) -> list[str]:
+    env_cols = [c for c in df.columns if c.startswith("env_")]
+    out = []
+    for c in env_cols:
+        vals = sorted({str(v) for v in df[c].dropna()})
+        if vals:
+            out.append(f"- {c[4:]}: {', '.join(vals)}")
+    stamps = df["finished_utc"].dropna()
+    if len(stamps):
+        out.append(f"- rows finished between {stamps.min()} and {stamps.max()} (UTC)")
+    return out
+
+
+def write_report(out: str | Path, df: pd.DataFrame | None = None, *, name: str = "", description: str = "",
+                 command: str = "", reference: str | None = None, shift: float = 10.0,
+                 target: float = 0.01) -> Path:
+    """Write ``report.md`` and its figures into ``out``; returns the Markdown file."""
+    out = Path(out)
+    df = load_results(out) if df is None else df
+    lines = [f"# Benchmark: {name}", ""]
+    if description:
+        lines += [description, ""]
+    if command:
+        lines += ["Made by", "", "```", command, "```", ""]
+    lines += ["Tasks:", "", f"- {len(df)} rows, {df['instance'].nunique()} instances, "
+              f"{df['label'].nunique()} methods", ""]
+
+    ts = time_summary(df, shift)
+    lines += ["## Status and times", "",
+              f"Shifted geometric mean of wall time with shift {shift:g} s; a task that timed out or failed "
+              "counts at its time limit. Wall time is the method's own run (no imports, no instance building).",
+              ""]
+    lines += _md(ts, [("label", "method", None, False), ("tasks", "tasks", None, False), ("ok", "ok", None, False),
+                      ("timeout", "timeout", None, False), ("failed", "failed", None, False),
+                      ("sgm_wall_s", "SGM wall (s)", 3, False), ("median_wall_s", "median wall (s)", 3, False)])
+    lines.append("")
+    bad = df[df["status"] == "failed"]
+    if len(bad):
+        lines += ["Failed tasks:", ""]
+        lines += [f"- {r['instance']} / {r['label']}: {str(r['error'])[:200]}" for _, r in bad.iterrows()]
+        lines.append("")
+
+    if reference is not None and (df["label"] == reference).any():
+        gt = gap_table(df, reference)
+        others = [lab for lab in dict.fromkeys(df["label"]) if f"{lab}_vs_upper" in gt]
+        lines += [f"## Gap table against `{reference}`", "",
+                  f"Certified interval `[lower, upper]` of `{reference}`; `T_low` of eq. (28); every other method's "
+                  "completion time (upper bound for exact methods), its excess over the reference's upper bound "
+                  "`(t - U) / U` and at most `(t - L) / t` over the optimum.", ""]
+        cols = [("instance", "instance", None, False), ("K", "K", None, False), ("M", "M", None, False)]
+        if "t_low" in gt:
+            cols.append(("t_low", "T_low", 1, False))
+        cols += [("ref_lower", "lower", 1, False), ("ref_upper", "upper", 1, False), ("ref_gap", "gap", 3, True),
+                 ("ref_status", "status", None, False)]
+        if "t_low_gap" in gt:
+            cols.append(("t_low_gap", "T_low below upper", 2, True))
+        lines += _md(gt, cols)
+        lines.append("")
+        cols = [("instance", "instance", None, False)]
+        for lab in others:
+            cols += [(lab, lab, 1, False), (f"{lab}_vs_upper", f"{lab} vs U", 2, True)]
+        lines += _md(gt, cols)
+        lines.append("")
+        proven = gt[gt["ref_gap"] <= PROVEN_GAP]
+        if len(proven):
+            lines += [f"On the {len(proven)} of {len(gt)} instances the reference proved optimal:", ""]
+            for lab in others:
+                v = proven[f"{lab}_vs_upper"].dropna()
+                if len(v):
+                    lines.append(f"- {lab}: mean {_fmt(v.mean(), 2, True)}, worst {_fmt(v.max(), 2, True)} "
+                                 f"above the optimum ({len(v)} instances)")
+            if "t_low_gap" in proven:
+                v = proven["t_low_gap"].dropna()
+                if len(v):
+                    lines.append(f"- T_low: mean {_fmt(v.mean(), 2, True)}, worst {_fmt(v.max(), 2, True)} "
+                                 "below the optimum")
+            lines.append("")
+        gt.to_csv(out / "gap_table.csv", index=False)
+
+    lines += ["## Performance profiles", "",
+              "Dolan-Moré: the share of instances on which a method is within a factor tau of the best.", ""]
+    exact = [lab for lab in dict.fromkeys(df["label"]) if df.loc[df["label"] == lab, "method"].iloc[0] in EXACT]
+    if exact:
+        prof = performance_profile(df, "time", exact)
+        if not prof.empty:
+            plot_profile(prof, "time to a proven result", out / "profile_time.png")
+            lines += ["![time profile](profile_time.png)", "",
+                      "Time profile of the exact methods: wall time of tasks that proved optimality (gap at most 1e-5).", ""]
+    prof = performance_profile(df, "quality")
+    if not prof.empty:
+        plot_profile(prof, "plan quality (completion time)", out / "profile_quality.png")
+        lines += ["![quality profile](profile_quality.png)", "",
+                  "Quality profile: completion time of each method's verified plan against the best on the "
+                  "instance.", ""]
+
+    planners = df[~df["method"].isin(("bound",))]
+    ttt = time_to_target(planners, target)
+    pi = primal_integral(planners)
+    agg = ttt.groupby("label", sort=False)["time_to_target_s"].agg(
+        reached=lambda s: int(s.notna().sum()), tasks="size", median_s="median").reset_index()
+    agg = agg.merge(pi.groupby("label", sort=False)["primal_integral_s"].median().reset_index(), on="label")
+    lines += [f"## Time to target ({100 * target:g} % of the best plan) and primal integral", "",
+              "From the incumbents each task reported as it ran: heuristics report their plan once, at the end; "
+              "the stage MILP reports PMTP's plan before the solve and its best plan after it (HiGHS's own "
+              "incumbents during the search are not recorded), so its curve is coarse.", ""]
+    lines += _md(agg, [("label", "method", None, False), ("reached", "reached", None, False),
+                       ("tasks", "tasks", None, False), ("median_s", "median time to target (s)", 3, False),
+                       ("primal_integral_s", "median primal integral (s)", 3, False)])
+    lines.append("")
+
+    sw = sweep_summary(df)
+    if not sw.empty:
+        lines += ["## Completion time against the swept parameter", ""]
+        for (fam, param), _ in sw.groupby(["family", "sweep_param"], sort=False):
+            png = f"sweep_{fam}_{param}.png".replace("/", "_")
+            plot_sweep(sw, fam, param, out / png)
+            lines += [f"![{fam} {param}]({png})", ""]
+            t = sw[(sw["family"] == fam) & (sw["sweep_param"] == param)].pivot_table(
+                index="sweep_value", columns="label", values="mean")
+            lines += ["| " + param + " | " + " | ".join(t.columns) + " |",
+                      "|---|" + "|".join("---" for _ in t.columns) + "|"]
+            for v, r in t.iterrows():
+                lines.append(f"| {v:g} | " + " | ".join(_fmt(x, 1) for x in r.values) + " |")
+            lines.append("")
+        sw.to_csv(out / "sweep.csv", index=False)
+
+    lines += ["## Environment", "", *_environment_lines(df), ""]
+    path = out / "report.md"
+    path.write_text("\n".join(lines))
+    return path

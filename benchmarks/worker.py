@@ -1,0 +1,161 @@
+"""Running one task: in a child process, under a hard time limit, always ending in a row.
+
+:func:`run_task` is what a Dask worker calls. It starts ``python -m
+benchmarks.worker`` in a new process group, with the task as JSON, and waits.
+The child builds the instance, runs the method with the task's time limit and
+writes its outcome. A child still running at the hard limit,
+``HARD_FACTOR * time_limit + HARD_GRACE_S`` seconds, is killed together with
+everything it started (Bonmin's process, for one); its row is then a
+``timeout`` with the incumbent and bound it last reported (see
+:class:`benchmarks.solvers.base.Progress`). A child that crashes gives a
+``failed`` row with the end of its stderr. Nothing raises: every task gives
+exactly one row.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+import traceback
+from datetime import datetime, timezone
+from functools import lru_cache
+from pathlib import Path
+from typing import Any, Mapping
+
+__all__ = ["HARD_FACTOR", "HARD_GRACE_S", "run_task", "execute", "hard_limit"]
+
+#: A task is killed at HARD_FACTOR * time_limit + HARD_GRACE_S seconds: the methods share the
+#: time limit among their solves themselves; the slack covers building models, refining and verifying.
+HARD_FACTOR = 1.5
+HARD_GRACE_S = 30.0
+
+
+def hard_limit(time_limit: float) -> float:
+    return HARD_FACTOR * float(time_limit) + HARD_GRACE_S
+
+
+@lru_cache(maxsize=1)
+def _environment() -> dict[str, str]:
+    from benchmarks.environment import environment
+
+    env = environment()
+    env.pop("timestamp_utc", None)
+    return {f"env_{k}": v for k, v in env.items()} | {"env_host": socket.gethostname()}
+
+
+def _base_row(task: Mapping[str, Any]) -> dict[str, Any]:
+    recipe = task["recipe"]
+    return {
+        "key": task["key"], "config": task["config"], "family": task["family"], "instance": recipe.get("name"),
+        "instance_seed": recipe.get("seed"), "recipe": json.dumps(recipe, sort_keys=True),
+        "method": task["method"], "label": task["label"], "options": json.dumps(task["options"], sort_keys=True),
+        "time_limit_s": float(task["time_limit"]), "repetition": int(task["repetition"]),
+        "sweep_param": task.get("sweep_param"),
+        "sweep_value": None if task.get("sweep_value") is None else float(task["sweep_value"]),
+    }
+
+
+def execute(task: Mapping[str, Any], progress_path: str | None = None) -> dict[str, Any]:
+    """Run one task in this process and return its row (never raises for a method's failure)."""
+    from benchmarks.solvers import Progress, solver
+    from benchmarks.tasks import make_instance
+
+    row = _base_row(task)
+    progress = Progress(progress_path)
+    t0 = time.perf_counter()
+    try:  # wall_s counts the method's run only: not imports, not building the instance
+        recipe = dict(task["recipe"])
+        name = recipe.pop("name", None)
+        inst = make_instance(recipe, name)
+        row.update(K=inst.num_cps, M=inst.num_uavs)
+        method = solver(task["method"])
+        t0 = progress.t0 = time.perf_counter()
+        out = method.run(inst, method.resolved(task["options"]), float(task["time_limit"]), progress)
+        row.update(status=out.status, solver_status=out.solver_status, completion_time=out.completion_time,
+                   lower_bound=out.lower_bound, upper_bound=out.upper_bound, gap=out.gap, nodes=out.nodes,
+                   error=out.error, extra=json.dumps(out.extra, default=str))
+    except Exception as exc:  # noqa: BLE001 - a method's crash is a failed row, with its traceback
+        row.update(status="failed", solver_status="exception", error=f"{type(exc).__name__}: {exc}",
+                   extra=json.dumps({"traceback": traceback.format_exc(limit=8)}))
+    row["wall_s"] = time.perf_counter() - t0
+    row["trace"] = json.dumps(progress.trace)
+    return row
+
+
+def _finish(row: dict[str, Any], wall: float) -> dict[str, Any]:
+    row.setdefault("wall_s", wall)
+    row["task_wall_s"] = wall
+    row["finished_utc"] = datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
+    row.update(_environment())
+    return row
+
+
+def _kill_group(proc: subprocess.Popen) -> None:
+    try:
+        os.killpg(proc.pid, signal.SIGKILL)
+    except ProcessLookupError:
+        pass
+    proc.wait()
+
+
+def _die_with_parent() -> None:
+    """In the child, before exec: on Linux, be killed when the worker that started it dies."""
+    try:
+        import ctypes
+
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+
+
+def run_task(task: Mapping[str, Any], hard_limit_s: float | None = None) -> dict[str, Any]:
+    """Run ``task`` in a child process under a hard time limit; return its row."""
+    limit = hard_limit(task["time_limit"]) if hard_limit_s is None else hard_limit_s
+    t0 = time.perf_counter()
+    with tempfile.TemporaryDirectory(prefix=f"seamless-task-{task['key']}-") as tmp:
+        tp, op, pp, ep = (os.path.join(tmp, n) for n in ("task.json", "row.json", "progress.json", "stderr"))
+        Path(tp).write_text(json.dumps(dict(task), default=str))
+        with open(ep, "w") as err:
+            proc = subprocess.Popen([sys.executable, "-m", "benchmarks.worker", tp, op, pp], stdout=subprocess.DEVNULL,
+                                    stderr=err, start_new_session=True,
+                                    preexec_fn=_die_with_parent if sys.platform.startswith("linux") else None)
+            try:
+                proc.wait(timeout=limit)
+            except subprocess.TimeoutExpired:
+                _kill_group(proc)
+                row = _base_row(task)
+                got = json.loads(Path(pp).read_text()) if os.path.exists(pp) else {}
+                inc, bound = got.get("incumbent"), got.get("bound")
+                row.update(status="timeout", solver_status="killed", completion_time=inc, upper_bound=inc,
+                           lower_bound=bound, gap=(inc - bound) / inc if inc and bound is not None else None,
+                           error=f"killed at the hard limit of {limit:.0f} s", wall_s=time.perf_counter() - t0,
+                           trace=json.dumps(got.get("trace", [])), extra=json.dumps({"last_note": got.get("note")}))
+                return _finish(row, time.perf_counter() - t0)
+        wall = time.perf_counter() - t0
+        if proc.returncode == 0 and os.path.exists(op):
+            return _finish(json.loads(Path(op).read_text()), wall)
+        tail = Path(ep).read_text()[-2000:]
+        row = _base_row(task)
+        row.update(status="failed", solver_status=f"exit {proc.returncode}",
+                   error=f"the task's process ended with code {proc.returncode}: {tail.strip()[-500:]}", wall_s=wall)
+        return _finish(row, wall)
+
+
+def main(argv: list[str] | None = None) -> int:
+    task_path, row_path, progress_path = argv if argv is not None else sys.argv[1:]
+    task = json.loads(Path(task_path).read_text())
+    row = execute(task, progress_path)
+    tmp = f"{row_path}.tmp"
+    Path(tmp).write_text(json.dumps(row, default=str))
+    os.replace(tmp, row_path)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
