@@ -8,7 +8,7 @@ from pathlib import Path
 
 from seamless.cli import EXIT_OK, register
 
-FORMULATIONS = ("stage-milp", "minlp")
+FORMULATIONS = ("stage-milp", "minlp", "time-milp")
 
 
 def _add_solve(p: argparse.ArgumentParser) -> None:
@@ -28,6 +28,7 @@ def _add_solve(p: argparse.ArgumentParser) -> None:
     p.add_argument("--refine", action=argparse.BooleanOptionalAction, default=True,
                    help="refine every structure with exact norms (Ipopt)")
     p.add_argument("--warm-start", type=Path, help="stage plan to seed the lower variant (default: PMTP's)")
+    p.add_argument("--dt", type=float, help="time-milp: step length in seconds (required there)")
     p.add_argument("--out", type=Path, help="write the best verified plan (timed plan, JSON)")
     p.add_argument("--stage-out", type=Path, help="write it as a stage plan too")
     p.add_argument("--json", action="store_true", help="print one JSON object")
@@ -50,13 +51,23 @@ def _run_solve(args: argparse.Namespace) -> int:
         from formulations.solve import solve_stage_milp
 
         res = solve_stage_milp(inst, flow=args.flow, refine=args.refine, warm_start=warm, **common)
+    elif args.formulation == "time-milp":
+        from formulations.time_milp import solve_time_milp
+
+        if args.dt is None:
+            raise InputError("--dt", None, "the time-milp formulation needs a step length in seconds")
+        if args.stage_out is not None:
+            raise InputError("--stage-out", str(args.stage_out), "a time-indexed plan is not a stage plan")
+        res = solve_time_milp(inst, dt=args.dt, assignment=args.assignment, time_limit=args.time_limit,
+                              gap=args.gap, threads=args.threads, polygon=args.polygon, d_safe=args.d_safe,
+                              refine=args.refine, warm_start=warm)
     else:
         from formulations.minlp import solve_minlp
 
         res = solve_minlp(inst, warm_start=warm, **common)
     if res.plan is not None:
         if args.out is not None:
-            save_plan(res.plan.to_plan(inst), args.out)
+            save_plan(res.plan.to_plan(inst) if isinstance(res.plan, StagePlan) else res.plan, args.out)
         if args.stage_out is not None:
             save_plan(res.plan, args.stage_out)
     out = res.to_dict()
