@@ -1,9 +1,9 @@
 """Running one task: in a child process, under a hard time limit, always ending in a row.
 
-:func:`run_task` is what a Dask worker calls. It starts ``python -m
-benchmarks.worker`` in a new process group, with the task as JSON, and waits.
-The child builds the instance, runs the method with the task's time limit and
-writes its outcome. A child still running at the hard limit,
+:func:`run_task` is what a Dask worker calls. It hands the task, as JSON, to
+the worker's child process (``python -m benchmarks.worker --serve``, in a new
+process group, started once and reused) and waits. The child builds the
+instance, runs the method with the task's time limit and writes its row. A child still running at the hard limit,
 ``HARD_FACTOR * time_limit + HARD_GRACE_S`` seconds, is killed together with
 everything it started (Bonmin's process, for one); its row is then a
 ``timeout`` with the incumbent and bound it last reported (see
@@ -114,41 +114,111 @@ def _die_with_parent() -> None:
         pass
 
 
+class _Child:
+    """A long-lived ``python -m benchmarks.worker --serve`` process that runs tasks one at a time.
+
+    Imports are paid once per Dask worker, not once per task. The child reads
+    one line per task on stdin (the task, row and progress files) and answers
+    on a pipe of its own (solvers write to stdout from C, so stdout is not
+    used). A child that overruns is killed with its process group; the next
+    task starts a fresh one.
+    """
+
+    def __init__(self, tmp: str) -> None:
+        read_fd, write_fd = os.pipe()
+        self.stderr_path = os.path.join(tmp, f"child-{os.getpid()}-{time.monotonic_ns()}.stderr")
+        self._err = open(self.stderr_path, "w")
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "benchmarks.worker", "--serve", str(write_fd)], stdin=subprocess.PIPE,
+            stdout=subprocess.DEVNULL, stderr=self._err, pass_fds=(write_fd,), start_new_session=True, text=True,
+            preexec_fn=_die_with_parent if sys.platform.startswith("linux") else None)
+        os.close(write_fd)
+        self.answers = os.fdopen(read_fd, "r")
+
+    def run(self, paths: tuple[str, str, str], timeout: float) -> str:
+        """``"done"``, ``"timeout"`` (killed) or ``"died"``."""
+        import select
+
+        try:
+            self.proc.stdin.write("\t".join(paths) + "\n")
+            self.proc.stdin.flush()
+        except (BrokenPipeError, OSError):
+            return "died"
+        ready, _, _ = select.select([self.answers], [], [], timeout)
+        if not ready:
+            self.kill()
+            return "timeout"
+        return "done" if self.answers.readline() else "died"
+
+    def alive(self) -> bool:
+        return self.proc.poll() is None
+
+    def stderr_tail(self) -> str:
+        self._err.flush()
+        return Path(self.stderr_path).read_text()[-2000:] if os.path.exists(self.stderr_path) else ""
+
+    def kill(self) -> None:
+        _kill_group(self.proc)
+
+
+_CHILD: _Child | None = None
+_TMP = tempfile.mkdtemp(prefix="seamless-worker-")
+
+
+def _child() -> _Child:
+    global _CHILD
+    if _CHILD is None or not _CHILD.alive():
+        _CHILD = _Child(_TMP)
+    return _CHILD
+
+
 def run_task(task: Mapping[str, Any], hard_limit_s: float | None = None) -> dict[str, Any]:
-    """Run ``task`` in a child process under a hard time limit; return its row."""
+    """Run ``task`` in this worker's child process under a hard time limit; return its row."""
+    global _CHILD
     limit = hard_limit(task["time_limit"]) if hard_limit_s is None else hard_limit_s
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix=f"seamless-task-{task['key']}-") as tmp:
-        tp, op, pp, ep = (os.path.join(tmp, n) for n in ("task.json", "row.json", "progress.json", "stderr"))
+        tp, op, pp = (os.path.join(tmp, n) for n in ("task.json", "row.json", "progress.json"))
         Path(tp).write_text(json.dumps(dict(task), default=str))
-        with open(ep, "w") as err:
-            proc = subprocess.Popen([sys.executable, "-m", "benchmarks.worker", tp, op, pp], stdout=subprocess.DEVNULL,
-                                    stderr=err, start_new_session=True,
-                                    preexec_fn=_die_with_parent if sys.platform.startswith("linux") else None)
-            try:
-                proc.wait(timeout=limit)
-            except subprocess.TimeoutExpired:
-                _kill_group(proc)
-                row = _base_row(task)
-                got = json.loads(Path(pp).read_text()) if os.path.exists(pp) else {}
-                inc, bound = got.get("incumbent"), got.get("bound")
-                row.update(status="timeout", solver_status="killed", completion_time=inc, upper_bound=inc,
-                           lower_bound=bound, gap=(inc - bound) / inc if inc and bound is not None else None,
-                           error=f"killed at the hard limit of {limit:.0f} s", wall_s=time.perf_counter() - t0,
-                           trace=json.dumps(got.get("trace", [])), extra=json.dumps({"last_note": got.get("note")}))
-                return _finish(row, time.perf_counter() - t0)
+        child = _child()
+        outcome = child.run((tp, op, pp), limit)
         wall = time.perf_counter() - t0
-        if proc.returncode == 0 and os.path.exists(op):
+        if outcome == "done" and os.path.exists(op):
             return _finish(json.loads(Path(op).read_text()), wall)
-        tail = Path(ep).read_text()[-2000:]
         row = _base_row(task)
-        row.update(status="failed", solver_status=f"exit {proc.returncode}",
-                   error=f"the task's process ended with code {proc.returncode}: {tail.strip()[-500:]}", wall_s=wall)
+        if outcome == "timeout":
+            _CHILD = None
+            got = json.loads(Path(pp).read_text()) if os.path.exists(pp) else {}
+            inc, bound = got.get("incumbent"), got.get("bound")
+            row.update(status="timeout", solver_status="killed", completion_time=inc, upper_bound=inc,
+                       lower_bound=bound, gap=(inc - bound) / inc if inc and bound is not None else None,
+                       error=f"killed at the hard limit of {limit:.0f} s", wall_s=wall,
+                       trace=json.dumps(got.get("trace", [])), extra=json.dumps({"last_note": got.get("note")}))
+            return _finish(row, wall)
+        code = child.proc.wait()
+        tail = child.stderr_tail().strip()
+        _CHILD = None
+        row.update(status="failed", solver_status=f"exit {code}",
+                   error=f"the task's process ended with code {code}: {tail[-500:]}", wall_s=wall)
         return _finish(row, wall)
 
 
+def serve(answer_fd: int) -> int:
+    """The child's loop: run each task named on stdin, answer on ``answer_fd``."""
+    for line in sys.stdin:
+        parts = line.rstrip("\n").split("\t")
+        if len(parts) != 3:
+            continue
+        main(parts)
+        os.write(answer_fd, b"done\n")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
-    task_path, row_path, progress_path = argv if argv is not None else sys.argv[1:]
+    argv = argv if argv is not None else sys.argv[1:]
+    if argv and argv[0] == "--serve":
+        return serve(int(argv[1]))
+    task_path, row_path, progress_path = argv
     task = json.loads(Path(task_path).read_text())
     row = execute(task, progress_path)
     tmp = f"{row_path}.tmp"
