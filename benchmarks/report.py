@@ -98,6 +98,24 @@ def gap_table(df: pd.DataFrame, reference: str) -> pd.DataFrame:
     return out
 
 
+def interval_agreement(df: pd.DataFrame, reference: str, rel: float = 1e-6) -> pd.DataFrame:
+    """Per exact label: on instances both it and ``reference`` proved, is its optimum in ``[L, U]``?"""
+    ref = _per_instance(df, reference).set_index("instance")
+    rows = []
+    for label in dict.fromkeys(df.loc[df["method"].isin(EXACT), "label"]):
+        if label == reference:
+            continue
+        d = _per_instance(df, label).set_index("instance")
+        both = [i for i in d.index if i in ref.index and d.loc[i, "gap"] <= PROVEN_GAP
+                and ref.loc[i, "gap"] <= PROVEN_GAP]
+        t = d.loc[both, "upper_bound"] if both else pd.Series(dtype=float)
+        lo = ref.loc[both, "lower_bound"] * (1 - rel) if both else t
+        up = ref.loc[both, "upper_bound"] * (1 + rel) if both else t
+        rows.append({"label": label, "both_proven": len(both), "inside": int(((t >= lo) & (t <= up)).sum()),
+                     "below": int((t < lo).sum()), "above": int((t > up).sum())})
+    return pd.DataFrame(rows)
+
+
 def shifted_geomean(values: Iterable[float], shift: float) -> float:
     """``exp(mean(log(t + shift))) - shift``; a shift keeps tiny times from dominating."""
     v = np.asarray([x for x in values if x is not None and not math.isnan(x)], dtype=float)
@@ -128,8 +146,8 @@ def performance_profile(df: pd.DataFrame, measure: str, labels: Sequence[str] | 
 
     ``measure="time"``: wall time of tasks that ended ``ok`` (proven, for the
     exact methods); ``"quality"``: completion time of the verified plan. An
-    instance a label did not solve has ratio infinity. Only instances that some
-    label solved count. Returns columns ``label``, ``tau``, ``share``.
+    instance a label did not solve has ratio infinity. Only instances that every
+    label was run on, and some label solved, count. Returns columns ``label``, ``tau``, ``share``.
     """
     col = "wall_s" if measure == "time" else "completion_time"
     d = df if labels is None else df[df["label"].isin(labels)]
@@ -138,6 +156,8 @@ def performance_profile(df: pd.DataFrame, measure: str, labels: Sequence[str] | 
     else:
         ok = d["completion_time"].notna()
     val = d[col].where(ok).groupby([d["instance"], d["label"]]).median().unstack("label")
+    ran = d.groupby(["instance", "label"]).size().unstack("label")
+    val = val[ran.notna().all(axis=1)]  # only instances every profiled label was run on
     val = val.dropna(how="all")
     if val.empty:
         return pd.DataFrame(columns=["label", "tau", "share"])
@@ -229,8 +249,11 @@ def plot_profile(prof: pd.DataFrame, title: str, path: Path | None = None, ax=No
         fig, ax = plt.subplots(figsize=(6, 4))
     for lab, d in prof.groupby("label", sort=False):
         ax.step(d["tau"], d["share"], where="post", label=lab)
-    ax.set_xscale("log")
-    ax.set_xlabel("tau (ratio to the best on the instance)")
+    from matplotlib.ticker import ScalarFormatter
+
+    ax.set_xscale("log", base=2)
+    ax.xaxis.set_major_formatter(ScalarFormatter())
+    ax.set_xlabel("tau (ratio to the best on the instance, log scale)")
     ax.set_ylabel("share of instances")
     ax.set_ylim(0, 1.02)
     ax.set_title(title)
@@ -370,18 +393,29 @@ def write_report(out: str | Path, df: pd.DataFrame | None = None, *, name: str =
                     lines.append(f"- T_low: mean {_fmt(v.mean(), 2, True)}, worst {_fmt(v.max(), 2, True)} "
                                  "below the optimum")
             lines.append("")
+        agree = interval_agreement(df, reference)
+        if len(agree):
+            lines += [f"### Other exact methods against `{reference}`'s interval", "",
+                      "Where both proved optimality (gap at most 1e-5): is the other method's optimum inside the "
+                      "reference's certified interval (1e-6 relative slack)? A model of the same problem must land "
+                      "inside; a relaxation (joint assignment against region) may land below.", ""]
+            lines += _md(agree, [("label", "method", None, False), ("both_proven", "both proven", None, False),
+                                 ("inside", "inside", None, False), ("below", "below", None, False),
+                                 ("above", "above", None, False)])
+            lines.append("")
         gt.to_csv(out / "gap_table.csv", index=False)
 
     lines += ["## Performance profiles", "",
               "Dolan-Moré: the share of instances on which a method is within a factor tau of the best.", ""]
     exact = [lab for lab in dict.fromkeys(df["label"]) if df.loc[df["label"] == lab, "method"].iloc[0] in EXACT]
+    lines += ["Each profile counts only the instances that every method in it was run on.", ""]
     if exact:
         prof = performance_profile(df, "time", exact)
         if not prof.empty:
             plot_profile(prof, "time to a proven result", out / "profile_time.png")
             lines += ["![time profile](profile_time.png)", "",
                       "Time profile of the exact methods: wall time of tasks that proved optimality (gap at most 1e-5).", ""]
-    prof = performance_profile(df, "quality")
+    prof = performance_profile(df[df["method"] != "bound"], "quality")
     if not prof.empty:
         plot_profile(prof, "plan quality (completion time)", out / "profile_quality.png")
         lines += ["![quality profile](profile_quality.png)", "",

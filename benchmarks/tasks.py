@@ -79,13 +79,18 @@ def _key_recipe(recipe: Mapping[str, Any]) -> dict[str, Any]:
     return {k: v for k, v in recipe.items() if k != "path"}
 
 
-def instance_name(recipe: Mapping[str, Any], family: str) -> str:
+def instance_name(recipe: Mapping[str, Any], family: str, sweep_param: str | None = None) -> str:
+    """``gen-k5-m2-s0``, a file's stem, or ``FAMILY[-PARAMVALUE]-sSEED`` for scenarios."""
     if recipe["generator"] == "generate":
         return f"gen-k{recipe['K']}-m{recipe['M']}-s{recipe['seed']}"
     if recipe["generator"] == "file":
         return Path(recipe["path"]).stem
-    tag = "-".join(f"{k}{v}" for k, v in sorted(recipe["params"].items()))
-    return f"{family}-{tag}-s{recipe['seed']}" if tag else f"{family}-s{recipe['seed']}"
+    if sweep_param is None:
+        tag = ""
+    else:
+        v = recipe["params"][sweep_param]
+        tag = f"-{sweep_param}{v:g}" if isinstance(v, (int, float)) else f"-{sweep_param}-{v}"
+    return f"{family}{tag}-s{recipe['seed']}"
 
 
 def make_instance(recipe: Mapping[str, Any], name: str | None = None) -> Instance:
@@ -140,7 +145,7 @@ def expand(config: BenchConfig) -> list[Task]:
     seen: dict[str, str] = {}
     for fam in config.instances:
         for recipe, pname, value in recipes(fam):
-            name = instance_name(recipe, fam.family)
+            name = instance_name(recipe, fam.family, pname)
             k = None
             for i, m in enumerate(config.methods):
                 if m.min_K > 0 or m.max_K is not None:

@@ -156,3 +156,15 @@ def test_cli_bad_config_is_one_clear_error(tmp_path, capsys):
     assert cli_main(["bench", str(p), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "time_limit" in err[0] and "-3" in err[0]
+
+
+def test_joins_an_existing_cluster(tmp_path):
+    from dask.distributed import LocalCluster
+
+    cfg = config_from_dict({"name": "s", "time_limit": 30,
+                            "instances": [{"family": "g", "generator": "generate", "K": [3], "M": [1, 2]}],
+                            "methods": [{"method": "pmtp"}]})
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        s = run_bench(cfg, tmp_path / "o", scheduler=cluster.scheduler_address, progress=False)
+        assert len(cluster.workers) == 1  # the run neither closed nor resized the cluster it joined
+    assert s.ran == 2 and set(s.results["status"]) == {"ok"}
