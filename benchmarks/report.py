@@ -238,39 +238,45 @@ def sweep_summary(df: pd.DataFrame) -> pd.DataFrame:
 
 
 # -- figures --------------------------------------------------------------------------------------
-def plot_profile(prof: pd.DataFrame, title: str, path: Path | None = None, ax=None):
-    import matplotlib
-
-    matplotlib.use("Agg") if path is not None else None
+def _axes(ax):
+    """``(fig, ax)``: a new figure when ``ax`` is None (then the caller saves and closes it)."""
     import matplotlib.pyplot as plt
 
-    own = ax is None
-    if own:
-        fig, ax = plt.subplots(figsize=(6, 4))
-    for lab, d in prof.groupby("label", sort=False):
-        ax.step(d["tau"], d["share"], where="post", label=lab)
-    from matplotlib.ticker import ScalarFormatter
+    if ax is not None:
+        return None, ax
+    return plt.subplots(figsize=(6, 4))
 
-    ax.set_xscale("log", base=2)
-    ax.xaxis.set_major_formatter(ScalarFormatter())
-    ax.set_xlabel("tau (ratio to the best on the instance, log scale)")
-    ax.set_ylabel("share of instances")
-    ax.set_ylim(0, 1.02)
-    ax.set_title(title)
+
+def _finish(fig, ax, path: Path | None):
+    import matplotlib.pyplot as plt
+
     ax.legend(fontsize=8)
-    if own and path is not None:
+    if fig is not None and path is not None:
         fig.tight_layout()
         fig.savefig(path, dpi=110)
         plt.close(fig)
     return ax
 
 
-def plot_sweep(summary: pd.DataFrame, family: str, param: str, path: Path | None = None, ax=None):
-    import matplotlib.pyplot as plt
+def plot_profile(prof: pd.DataFrame, title: str, path: Path | None = None, ax=None):
+    """Step curves of :func:`performance_profile`; saved to ``path`` if given."""
+    from matplotlib.ticker import ScalarFormatter
 
-    own = ax is None
-    if own:
-        fig, ax = plt.subplots(figsize=(6, 4))
+    fig, ax = _axes(ax)
+    for lab, d in prof.groupby("label", sort=False):
+        ax.step(d["tau"], d["share"], where="post", label=lab)
+    ax.set_xscale("log", base=2)
+    ax.xaxis.set_major_formatter(ScalarFormatter())
+    ax.set_xlabel("tau (ratio to the best on the instance, log scale)")
+    ax.set_ylabel("share of instances")
+    ax.set_ylim(0, 1.02)
+    ax.set_title(title)
+    return _finish(fig, ax, path)
+
+
+def plot_sweep(summary: pd.DataFrame, family: str, param: str, path: Path | None = None, ax=None):
+    """Mean completion time against the swept parameter with 95 % bands (:func:`sweep_summary`)."""
+    fig, ax = _axes(ax)
     d = summary[(summary["family"] == family) & (summary["sweep_param"] == param)]
     for lab, g in d.groupby("label", sort=False):
         g = g.sort_values("sweep_value")
@@ -280,12 +286,7 @@ def plot_sweep(summary: pd.DataFrame, family: str, param: str, path: Path | None
     ax.set_xlabel(param)
     ax.set_ylabel("completion time (s), mean and 95 % CI")
     ax.set_title(family)
-    ax.legend(fontsize=8)
-    if own and path is not None:
-        fig.tight_layout()
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-    return ax
+    return _finish(fig, ax, path)
 
 
 # -- Markdown -------------------------------------------------------------------------------------
