@@ -65,7 +65,7 @@ steps where the rows are present.
 
 **Horizon.** ``N`` is the length in steps of a grid-feasible plan built from a
 stage plan (:func:`grid_from_stage_plan`: every hover rounded up to whole steps,
-every transition split into equal steps no longer than :math:`c V_{max} \Delta`,
+every transition split into equal steps inside the speed rows (:math:`c V_{max} \Delta - 0.05` m),
 accepted only if its ranges satisfy the inscribed polygons at every stage).
 That plan is feasible for the model with ``N`` steps, so the grid optimum needs
 at most ``N`` steps and the horizon loses nothing; the same plan is HiGHS's
@@ -73,6 +73,14 @@ first incumbent. The stage plans tried are PMTP on a copy of the instance whose
 ranges are shrunk to :math:`c\,r - 0.01` m (so that its stages keep the
 inscribed ranges), then PMTP and CSTP as they are, then a warm start given by
 the caller; the shortest grid plan is kept.
+
+**Margins.** The speed and range rows are written ``ROW_MARGIN`` = 5 cm
+inside the polygons (:math:`c V_{max}\Delta - 0.05`, :math:`c\,r_e - 0.05`) and the
+separation rows 10 cm outside :math:`d_{safe}`. A collection binary may be
+fractional by HiGHS's integrality tolerance (1e-6), which the big-M rows turn
+into up to about a centimetre of position error; the read-back snaps every
+collector onto its CP, and the margins keep the snapped plan inside the exact
+rows (so it passes the verifier and can seed a finer grid).
 
 **Refinement** (:func:`retime`): with the waypoints fixed, the steps are
 re-timed by a small LP with exact norms,
@@ -125,8 +133,9 @@ __all__ = [
 ]
 
 MAX_STEPS = 20000  # a horizon longer than this is refused (dt far too small for the instance)
-SHRINK_MARGIN = 0.01  # m below c r for the PMTP run that seeds the horizon
-SEP_MARGIN = 0.01  # m beyond d_safe in the separation rows
+ROW_MARGIN = 0.05  # m inside every speed and range row (module docstring, *Margins*)
+SHRINK_MARGIN = 0.1  # m below c r for the PMTP run that seeds the horizon
+SEP_MARGIN = 0.1  # m beyond d_safe in the separation rows
 
 
 # -- options and data -----------------------------------------------------------------
@@ -259,8 +268,8 @@ def _directions(J: int) -> np.ndarray:
 
 
 def _polygon_ok(v: np.ndarray, radius: float, J: int, tol: float = 1e-7) -> bool:
-    """``u_l . v <= cos(pi/J) radius`` for every direction (the inscribed polygon)."""
-    return bool(np.max(_directions(J) @ v) <= math.cos(math.pi / J) * radius + tol)
+    """``u_l . v <= cos(pi/J) radius - ROW_MARGIN`` for every direction (the model's range rows)."""
+    return bool(np.max(_directions(J) @ v) <= math.cos(math.pi / J) * radius - ROW_MARGIN + tol)
 
 
 def grid_from_stage_plan(instance: Instance, plan: StagePlan, dt: float, polygon: int = 32,
@@ -269,8 +278,8 @@ def grid_from_stage_plan(instance: Instance, plan: StagePlan, dt: float, polygon
 
     Every stage becomes ``max n_k`` hover steps over its served CPs (each served
     UAV collects its CP in the first ``n_k`` of them); every transition becomes
-    ``ceil(f_s / (c dt) - 1e-9)`` equal steps along the straight flights (each
-    no longer than ``c V_max dt``, so inside the inscribed speed polygon).
+    ``ceil(V_max f_s / (c V_max dt - ROW_MARGIN) - 1e-9)`` equal steps along the
+    straight flights (each inside the model's speed rows).
     The transition's tree is used for its steps and for the stage's hover. The
     plan fits when every tree edge satisfies the inscribed range polygon at
     both stages (to ``tol`` m); by linearity it then does at every knot in between.
@@ -306,7 +315,7 @@ def grid_from_stage_plan(instance: Instance, plan: StagePlan, dt: float, polygon
             coll.append(row)
             trees.append(tree)
         dist = float(np.max(np.linalg.norm(nxt.xy - st.xy, axis=1))) if M else 0.0
-        nf = math.ceil(dist / (c * instance.v_max * dt) - 1e-9) if dist > 1e-9 else 0
+        nf = math.ceil(dist / (c * instance.v_max * dt - ROW_MARGIN) - 1e-9) if dist > 1e-9 else 0
         for n in range(nf):
             knots.append((1 - n / nf) * st.xy + (n / nf) * nxt.xy)
             coll.append(np.full(M, -1, dtype=int))
@@ -445,11 +454,11 @@ def step_within_speed(tm: TimeModel) -> None:
     r"""Every step is at most :math:`V_{max}\,\Delta` long (eq. 15), by the inscribed J-gon.
 
     :math:`u_l \cdot (q_{m,n+1} - q_{mn}) \le \cos(\pi/J)\, V_{max} \Delta` for every
-    direction (MODEL.md section 8): it implies the exact norm bound.
+    direction (MODEL.md section 8), less ``ROW_MARGIN``: it implies the exact norm bound.
     """
     m_, inst = tm.model, tm.instance
     U = _directions(tm.options.polygon)
-    cap = tm.options.shrink * inst.v_max * tm.options.dt
+    cap = tm.options.shrink * inst.v_max * tm.options.dt - ROW_MARGIN
     m_.L = pyo.RangeSet(0, len(U) - 1)
     m_.speed = pyo.Constraint(
         m_.U, m_.N, m_.L,
@@ -491,9 +500,10 @@ def edge_in_range_at_both_ends(tm: TimeModel) -> None:
     for (i, j) in tm.edges:
         r = inst.range_between(i, j)
         for l in range(len(U)):
-            bm = big_m(i, l) - c * r
+            rr = c * r - ROW_MARGIN
+            bm = big_m(i, l) - rr
             if bm > 0:
-                rows.append((i, j, l, c * r, bm))
+                rows.append((i, j, l, rr, bm))
     m_.R = pyo.RangeSet(0, len(rows) - 1) if rows else pyo.Set(initialize=[])
 
     def rule(_, nr, t):
@@ -647,6 +657,9 @@ def build_time_milp(instance: Instance, options: TimeMilpOptions, num_steps: int
     """Build the time-indexed MILP of P1 with ``num_steps`` steps (module docstring)."""
     if num_steps < 1:
         raise InputError("horizon", num_steps, "at least one step is needed")
+    if options.shrink * instance.v_max * options.dt <= 10 * ROW_MARGIN:
+        raise InputError("dt", options.dt, f"a step of at most {options.shrink * instance.v_max * options.dt:.3f} m "
+                         f"is too short for the rows' {ROW_MARGIN} m margin")
     if num_steps > MAX_STEPS:
         raise InputError("dt", options.dt, f"{num_steps} steps > {MAX_STEPS}: the step is too short for this instance")
     K, M = instance.num_cps, instance.num_uavs
@@ -966,7 +979,7 @@ def refine_exact(instance: Instance, g: GridPlan, *, tol: float = 1e-9, max_iter
                 rows.append(ca.sumsqr(node(i, t) - node(j, t)))
                 lo.append(-np.inf)
                 hi.append(r * r)
-    dsafe = (instance.d_safe + SEP_MARGIN) / S
+    dsafe = (instance.d_safe + 10 * DIST_TOL) / S
     if instance.d_safe > 0:
         for a in range(M):
             for b in range(a + 1, M):

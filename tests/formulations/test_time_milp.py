@@ -14,6 +14,7 @@ import pytest
 
 from formulations.solve import solve_stage_milp
 from formulations.time_milp import (
+    ROW_MARGIN,
     GridPlan,
     TimeMilpOptions,
     _separation_breaks,
@@ -108,25 +109,29 @@ def test_joint_mode_and_no_lower_bound():
 
 
 def test_finest_dt_no_worse_than_p2_beyond_rounding():
-    # Tolerance, argued: let Q be the stage MILP's upper-variant plan (its stages keep the inscribed ranges, as the
-    # grid's do) with S stages and time T_Q. grid_from_stage_plan(Q) rounds each of the S hovers up to whole steps
-    # and each flight f_s up to ceil(f_s / (c dt)) steps, so it has at most T_Q / (c dt) + 2 S steps, and it is a
-    # grid plan; the grid optimum is no longer, and refinement only shortens it. Hence
-    #     refined <= grid <= T_Q / c + 2 S dt,   c = cos(pi / 32).
-    # The P2 optimum T* <= T_Q; on this instance T_Q = T* (the upper variant is optimal for P2).
+    # Tolerance, argued: let Q be the stage MILP's upper-variant plan (inscribed ranges, as the grid's) with S
+    # stages and time T_Q. grid_from_stage_plan(Q) rounds each of the S hovers up to whole steps and cuts each
+    # flight f_s into ceil(v f_s / (c v dt - 0.05)) steps (0.05 m: ROW_MARGIN), so, with c' = c - 0.05 / (v dt),
+    # it lasts at most T_Q / c' + 2 S dt; where it fits the grid's rows it is a grid plan, the grid optimum is
+    # no longer, and refinement only shortens it:
+    #     refined <= grid <= T_Q / c' + 2 S dt,   c = cos(pi / 32).
+    # Here the finest dt is 10 s (dt = 5 s takes minutes on this instance). The P2 optimum T* <= T_Q, and
+    # T_Q = T* on this instance; the test checks refined <= T* + (T_Q / c' - T_Q + 2 S dt).
     inst = generate_instance(4, 2, 1)
     dt = 10.0
     p2 = solve_stage_milp(inst, time_limit=30, threads=1, refine=False, heuristics=("pmtp",), oa_rounds=1)
-    up = next(r for r in p2.runs if r.variant == "upper")
-    Q = up.stage_plan
+    Q = next(r for r in p2.runs if r.variant == "upper").stage_plan
     T_Q, S = Q.completion_time(inst), len(Q.stages)
+    c_eff = C32 - ROW_MARGIN / (inst.v_max * dt)
+    tol = T_Q / c_eff - T_Q + 2 * S * dt
     res = solve(inst, dt)
-    tol = T_Q / C32 - T_Q + 2 * S * dt
     assert res.grid_completion_time <= T_Q + tol + 1e-6
     assert res.refined_completion_time <= p2.upper_bound + tol + 1e-6
-    g = grid_from_stage_plan(inst, Q, dt, tol=1e-6)
-    if g is not None and res.runs[0].proven_optimal:
-        assert res.grid_completion_time <= g.completion_time + 1e-6
+    g = grid_from_stage_plan(inst, Q, dt)
+    if g is not None:
+        assert g.completion_time <= T_Q / c_eff + 2 * S * dt + 1e-6
+        if res.runs[0].proven_optimal:
+            assert res.grid_completion_time <= g.completion_time + 1e-6
     # on this instance P1 actually beats P2, even its certified lower bound (observed 205.6 s against
     # [212.3, 212.7] s; a regression guard): UAVs fly while others collect
     assert res.refined_completion_time < p2.lower_bound
