@@ -45,7 +45,8 @@ from seamless.verify import verify
 
 OPTIMAL_GAP = 1e-5  # a certified gap this small (solver tolerances) is reported as "optimal"
 
-__all__ = ["OPTIMAL_GAP", "MilpRun", "Candidate", "SolveResult", "solve_milp", "solve_stage_milp", "stage_plan_from_model"]
+__all__ = ["OPTIMAL_GAP", "MilpRun", "Candidate", "SolveResult", "lp_relaxation_bound", "solve_milp", "solve_stage_milp",
+           "stage_plan_from_model"]
 
 
 @dataclass(frozen=True)
@@ -186,6 +187,7 @@ def _warm_start(opt, sm: StageModel, plan: StagePlan) -> bool:
     k0 = next((s for s, st in enumerate(real) if any(k == 0 for _, k in st.serve)), 0)
     real = real[k0:] + real[:k0]  # the symmetry breaking puts CP 0 in slot 0 ...
     stages = real + [Stage(real[-1].xy, (), real[-1].tree)] * (S - len(real))  # ... and empty slots last
+    fixed = {id(v): (v, v.value) for v in m_.component_data_objects(pyo.Var) if v.fixed}
     for v in m_.component_data_objects(pyo.Var):
         v.set_value(0.0, skip_validation=True)
     tau = StagePlan(tuple(stages)).hovers(inst)
@@ -222,6 +224,9 @@ def _warm_start(opt, sm: StageModel, plan: StagePlan) -> bool:
                     order.append(c)
         if len(parent) != M + 1:
             return False
+        if not hasattr(m_, "g"):  # backhaul dropped
+            m_.used[s].set_value(1.0 if s < len(plan.stages) else 0.0)
+            continue
         for o in range(M):
             node = o + 1
             while parent[node] is not None:
@@ -232,6 +237,8 @@ def _warm_start(opt, sm: StageModel, plan: StagePlan) -> bool:
                     m_.g[p, node, s].set_value(pyo.value(m_.g[p, node, s]) + 1.0)
                 node = p
         m_.used[s].set_value(1.0 if s < len(plan.stages) else 0.0)
+    for v, x in fixed.values():  # fixed variables keep their values (naive big-M fixes w; no backhaul fixes a)
+        v.set_value(x, skip_validation=True)
     opt.set_instance(m_)
     vmap = opt._pyomo_var_to_solver_var_map
     col = [0.0] * len(vmap)
@@ -301,7 +308,7 @@ def _tangent_cuts(sm: StageModel, tol: float = 1e-6) -> int:
 def solve_milp(instance: Instance, options: MilpOptions, *, time_limit: float | None = None,
                gap: float | None = None, threads: int | None = None,
                warm_start: StagePlan | None = None, mps_path: str | None = None,
-               oa_rounds: int = 0) -> tuple[MilpRun, list[str]]:
+               oa_rounds: int = 0, highs_options: Mapping[str, Any] | None = None) -> tuple[MilpRun, list[str]]:
     """Build and solve one variant with HiGHS; returns the run and notes.
 
     With ``oa_rounds > 0`` (lower variant only) the solve is repeated, each
@@ -309,6 +316,7 @@ def solve_milp(instance: Instance, options: MilpOptions, *, time_limit: float | 
     until no exact norm is broken, the rounds run out or the time limit (for
     all rounds together) is spent. Every round's model is a relaxation of the
     exact model, so the best dual bound of any round is a valid lower bound.
+    ``highs_options`` are passed to HiGHS as they are (``solver_options``).
     """
     notes: list[str] = []
     t0 = time.perf_counter()
@@ -337,6 +345,7 @@ def solve_milp(instance: Instance, options: MilpOptions, *, time_limit: float | 
             threads=threads,
             load_solutions=False,
             raise_exception_on_nonoptimal_result=False,
+            **({"solver_options": dict(highs_options)} if highs_options else {}),
         )
         tc = res.termination_condition
         total_nodes += int(getattr(res.extra_info, "mip_node_count", 0) or 0)
@@ -375,6 +384,20 @@ def solve_milp(instance: Instance, options: MilpOptions, *, time_limit: float | 
         num_constraints=nc,
     )
     return run, notes
+
+
+def lp_relaxation_bound(instance: Instance, options: MilpOptions, *, threads: int | None = None,
+                        time_limit: float | None = None) -> float | None:
+    """The optimum of the model's LP relaxation (every binary relaxed to ``[0, 1]``), HiGHS's
+    bound before presolve, cuts and branching; ``None`` if it did not solve."""
+    sm = build_stage_milp(instance, options)
+    pyo.TransformationFactory("core.relax_integer_vars").apply_to(sm.model)
+    opt = SolverFactory("highs")
+    res = opt.solve(sm.model, time_limit=time_limit, threads=threads, load_solutions=False,
+                    raise_exception_on_nonoptimal_result=False)
+    if res.termination_condition != TerminationCondition.convergenceCriteriaSatisfied:
+        return None
+    return float(res.incumbent_objective)
 
 
 # -- the sandwich -----------------------------------------------------------------------
@@ -439,12 +462,24 @@ def solve_stage_milp(
     heuristics: tuple[str, ...] = ("pmtp", "cstp"),
     variants: tuple[str, ...] = ("lower", "upper"),
     oa_rounds: int = 10,
+    big_m: str = "tight",
+    hover_sync: bool = False,
+    segment_cuts: int = 0,
+    use_warm_start: bool = True,
+    use_tour_bounds: bool = True,
+    highs_options: Mapping[str, Any] | None = None,
 ) -> SolveResult:
     """The certified sandwich of the stage model (module docstring).
 
     ``time_limit`` applies to each MILP solve. ``warm_start`` (default: the
     PMTP plan in region mode) seeds the lower variant, whose polygons admit
-    every plan with exact ranges.
+    every plan with exact ranges; ``use_warm_start=False`` gives HiGHS no start.
+    ``big_m``, ``hover_sync`` and ``segment_cuts`` are :class:`MilpOptions`'s;
+    ``use_tour_bounds=False`` keeps ``T_low`` and the tour bounds out of the
+    model (they still enter the certified lower bound in region mode).
+    ``highs_options`` go to HiGHS as they are. The plain big-M model of the
+    formulation-strength benchmark is ``flow="single", cuts=False,
+    symmetry=False, oa_rounds=0, big_m="naive", use_warm_start=False``.
     """
     from heuristics.base import run_method
     from heuristics.bound import lower_bound as t_low_bound
@@ -491,13 +526,15 @@ def solve_stage_milp(
         heur_plans[name] = sp
         offer(sp, name)
     base = MilpOptions(assignment=assignment, stages=S, polygon=polygon, flow=flow, d_safe=d_safe,
-                       motion_only=motion_only, cuts=cuts, symmetry=symmetry, t_low=t_low, tour_bounds=tour_bounds)
+                       motion_only=motion_only, cuts=cuts, symmetry=symmetry,
+                       t_low=t_low if use_tour_bounds else None, tour_bounds=tour_bounds if use_tour_bounds else None,
+                       big_m=big_m, hover_sync=hover_sync, segment_cuts=segment_cuts)
     runs: list[MilpRun] = []
-    start = warm_start if warm_start is not None else heur_plans.get("pmtp")
+    start = (warm_start if warm_start is not None else heur_plans.get("pmtp")) if use_warm_start else None
     for variant in variants:
         run, n = solve_milp(instance, replace(base, variant=variant), time_limit=time_limit, gap=gap,
                             threads=threads, warm_start=start if variant == "lower" else None,
-                            oa_rounds=oa_rounds if variant == "lower" else 0)
+                            oa_rounds=oa_rounds if variant == "lower" else 0, highs_options=highs_options)
         notes.extend(f"{variant}: {x}" for x in n)
         runs.append(run)
         if run.stage_plan is not None:
@@ -531,7 +568,8 @@ def solve_stage_milp(
     opts = dict(formulation="stage-milp", assignment=assignment, time_limit=time_limit, gap=gap, threads=threads,
                 polygon=polygon, stages=S, flow=flow, d_safe=d_safe, motion_only=motion_only, cuts=cuts,
                 symmetry=symmetry, refine=refine, warm_start=start.method if start is not None else None,
-                oa_rounds=oa_rounds)
+                oa_rounds=oa_rounds, big_m=big_m, hover_sync=hover_sync, segment_cuts=segment_cuts,
+                use_tour_bounds=use_tour_bounds, highs_options=dict(highs_options or {}))
     return SolveResult(
         status=status, lower_bound=lower, upper_bound=upper, gap=gap_v, t_low=t_low, plan=best.plan,
         plan_source=best.source, runs=tuple(runs), candidates=tuple(candidates),

@@ -86,6 +86,21 @@ class MilpOptions:
     tour_bounds
         Proven lower bounds on every UAV's closed tour through its CPs
         (region mode), for the per-UAV flight cuts, or ``None``.
+    big_m
+        ``"tight"`` (default: the convex-hull collector position, and range
+        rows with the exact big-M of each direction over the box, none where
+        the box keeps the side in range) or ``"naive"`` (the plain textbook
+        model: one big-M row per CP and coordinate for the collector, and every
+        range row with the box's diagonal as its constant). Both are exact for
+        integral ``y``, ``a``; ``"naive"`` has the weaker relaxation.
+    hover_sync
+        Add :func:`hover_sync_cut` (the sorted-matching bound on total hover).
+    segment_cuts
+        ``w >= 1``: add :func:`segment_flight_cuts` for windows of up to ``w``
+        transitions (``0``: none).
+    backhaul
+        ``False`` drops the range rows and flows (a relaxation: a lower bound
+        only; its plans are not stage plans with a backhaul).
     """
 
     variant: str = "lower"
@@ -99,9 +114,14 @@ class MilpOptions:
     symmetry: bool = True
     t_low: float | None = None
     tour_bounds: tuple[float, ...] | None = None
+    big_m: str = "tight"
+    hover_sync: bool = False
+    segment_cuts: int = 0
+    backhaul: bool = True
 
     def __post_init__(self) -> None:
-        choices = {"variant": ("lower", "upper"), "assignment": ("region", "joint"), "flow": ("single", "multi")}
+        choices = {"variant": ("lower", "upper"), "assignment": ("region", "joint"), "flow": ("single", "multi"),
+                   "big_m": ("tight", "naive")}
         for name, allowed in choices.items():
             if getattr(self, name) not in allowed:
                 raise InputError(name, getattr(self, name), f"expected one of {', '.join(allowed)}")
@@ -109,6 +129,8 @@ class MilpOptions:
             raise InputError("polygon", self.polygon, "a polygon needs at least 3 directions")
         if self.stages is not None and self.stages < 1:
             raise InputError("stages", self.stages, "at least one stage is needed")
+        if self.segment_cuts < 0:
+            raise InputError("segment_cuts", self.segment_cuts, "must be non-negative")
 
     @property
     def shrink(self) -> float:
@@ -189,12 +211,35 @@ def collector_at_cp(sm: StageModel) -> None:
     def served(m, s):
         return sum(m_.y[m, k, s] for k in ks[m])
 
+    if sm.options.big_m == "naive":
+        _collector_at_cp_naive(sm, ks)
+        return
     m_.at_cp = pyo.Constraint(
         m_.U, m_.S, m_.C,
         rule=lambda _, m, s, c: m_.q[m, s, c] == sum(float(xy[k, c]) * m_.y[m, k, s] for k in ks[m]) + m_.w[m, s, c],
     )
     m_.w_lo = pyo.Constraint(m_.U, m_.S, m_.C, rule=lambda _, m, s, c: m_.w[m, s, c] >= float(lo[c]) * (1 - served(m, s)))
     m_.w_hi = pyo.Constraint(m_.U, m_.S, m_.C, rule=lambda _, m, s, c: m_.w[m, s, c] <= float(hi[c]) * (1 - served(m, s)))
+
+
+def _collector_at_cp_naive(sm: StageModel, ks: dict[int, list[int]]) -> None:
+    r"""The plain big-M form of "collecting CP *k* means being at :math:`p_k`".
+
+    :math:`\pm (q_{msc} - p_{kc}) \le W_c (1 - y_{mks})` for every CP and
+    coordinate, :math:`W_c = hi_c - lo_c` (the largest coordinate difference in
+    the box, so valid when :math:`y = 0`; exact when :math:`y = 1`). ``w`` is
+    fixed to 0 (unused). Weaker than the hull: a fractional ``y`` pins nothing.
+    """
+    m_, xy = sm.model, sm.instance.cp_xy
+    lo, hi = sm.box
+    rows = [(m, k, s, c, sg) for m in m_.U for k in ks[m] for s in m_.S for c in (0, 1) for sg in (1, -1)]
+    m_.at_cp_naive = pyo.Constraint(
+        range(len(rows)),
+        rule=lambda _, n: rows[n][4] * (m_.q[rows[n][0], rows[n][2], rows[n][3]] - float(xy[rows[n][1], rows[n][3]]))
+        <= float(hi[rows[n][3]] - lo[rows[n][3]]) * (1 - m_.y[rows[n][0], rows[n][1], rows[n][2]]),
+    )
+    for v in m_.w.values():
+        v.fix(0.0)
 
 
 def each_cp_served_once(sm: StageModel) -> None:
@@ -277,11 +322,14 @@ def edge_in_range_at_both_ends(sm: StageModel) -> None:
             return float(sum(max(u[d] * (bs[d] - lo[d]), u[d] * (bs[d] - hi[d])) for d in range(2)))
         return float(abs(u[0]) * span[0] + abs(u[1]) * span[1])
 
+    diag = float(np.hypot(*span))
+    naive = sm.options.big_m == "naive"
     rows = []
     for (i, j) in sm.edges:
         r = inst.range_between(i, j)
         for l in range(len(U)):
-            bm = big_m(i, l) - c * r
+            # naive: the diagonal bounds |u . (q_i - q_j)| over the box (the BS is in it), so it is valid
+            bm = diag if naive else big_m(i, l) - c * r
             if bm <= 0:
                 continue  # the box keeps this side in range anyway
             for s in range(S):
@@ -459,6 +507,99 @@ def add_valid_cuts(sm: StageModel) -> None:
             m_.cut_t_low = pyo.Constraint(expr=total_tau + total_f >= float(o.t_low))
 
 
+def hover_sync_groups(instance: Instance, assignment: str) -> float:
+    r"""The least total hover of any stage plan: the sorted-matching bound.
+
+    A stage serves at most one CP per UAV, each CP is served in one stage, and
+    :math:`\tau_s \ge` the longest hover it serves (eqs. 23-25). So
+    :math:`\sum_s \tau_s \ge \min` over groupings of the CPs into stages (each
+    group at most one CP of every owner in region mode; at most ``M`` CPs in
+    joint mode) of the sum of the groups' largest hovers. That minimum is
+    reached by grouping by rank: region mode, sort every UAV's hovers
+    descending and group the ``i``-th largest of every UAV (sum over ``i`` of
+    the largest ``i``-th); joint mode, sort all hovers descending and cut into
+    blocks of ``M`` (sum of every ``M``-th, from the largest). Proof by exchange:
+    the group holding the overall largest hover ``x`` costs ``x`` whatever else
+    it holds, so moving the largest remaining hover of every other UAV (joint:
+    the ``M - 1`` next largest) into it and their former occupants out costs
+    nothing there and cannot raise the groups they leave (each is replaced by
+    something no longer); recurse on the rest.
+    """
+    hov = np.asarray(instance.hover, float)
+    if hov.size == 0:
+        return 0.0
+    if assignment == "joint":
+        return float(np.sort(hov)[::-1][:: instance.num_uavs].sum())
+    lists = [np.sort(hov[instance.cps_of(m)])[::-1] for m in range(instance.num_uavs)]
+    n = max(len(x) for x in lists)
+    return float(sum(max(float(x[i]) if i < len(x) else 0.0 for x in lists) for i in range(n)))
+
+
+def hover_sync_cut(sm: StageModel) -> None:
+    r""":math:`\sum_s \tau_s \ge H_{sync}` (:func:`hover_sync_groups`).
+
+    Valid for every plan of the exact stage model (eqs. 23-25 and "one CP per
+    UAV per stage"), hence for both variants. It dominates the hover cuts of
+    :func:`add_valid_cuts`, and with the tour cuts it gives
+    :math:`T \ge H_{sync} + \max_m TSP_m / v_{max} \ge T_{low}` (region).
+    """
+    m_ = sm.model
+    h = hover_sync_groups(sm.instance, sm.options.assignment)
+    m_.cut_hover_sync = pyo.Constraint(expr=sum(m_.tau[s] for s in m_.S) >= h)
+
+
+def segment_flight_cuts(sm: StageModel) -> None:
+    r"""A UAV's flight between two consecutive collections (eqs. 21-22 and the triangle inequality).
+
+    For UAV *m*, CPs :math:`k \ne k'` it may serve, a slot *s* and a window of
+    :math:`g \le w` transitions (:math:`s' = s + g`, cyclic):
+
+    .. math::
+
+        \sum_{t=s}^{s+g-1} f_t \ \ge\ \frac{\|p_k - p_{k'}\|}{v_{max}}
+        \Big(y_{mks} + y_{mk's'} - 1 - \sum_{t=s+1}^{s+g-1} \sum_{k''} y_{mk''t}\Big).
+
+    If *m* serves *k* at *s*, *k'* at *s'* and nothing in between, the bracket
+    is 1: *m* sits at :math:`p_k` at the end of stage *s* and at :math:`p_{k'}`
+    at stage *s'* (every UAV stays put during a stage, eq. 25), so its flights
+    over transitions :math:`s..s'-1` add up to at least :math:`\|p_k - p_{k'}\|`
+    (triangle inequality), and each is at most :math:`v_{max} f_t`. Otherwise
+    the bracket is at most 0 and the row is void (:math:`f \ge 0`). It uses the
+    exact distance, so it is valid for the exact model; added to the lower
+    variant (a relaxation) it keeps it a relaxation, and the upper variant's
+    plans satisfy it as exact-norm plans do. With ``g = 1`` it is the
+    adjacent-service cut :math:`f_s \ge d_{kk'}/v_{max}\,(y_{mks} + y_{mk',s+1} - 1)`.
+    """
+    m_, inst, S = sm.model, sm.instance, sm.num_stages
+    w = min(sm.options.segment_cuts, S - 1)
+    if w < 1:
+        return
+    xy = inst.cp_xy
+    ks = {m: [k for (mm, k) in m_.Y if mm == m] for m in m_.U}
+    rows = []
+    for m in m_.U:
+        for k in ks[m]:
+            for k2 in ks[m]:
+                if k2 == k:
+                    continue
+                d = float(np.hypot(*(xy[k] - xy[k2]))) / inst.v_max
+                if d <= 0:
+                    continue
+                for s in range(S):
+                    for g in range(1, w + 1):
+                        rows.append((m, k, k2, s, g, d))
+    if not rows:
+        return
+
+    def rule(_, n):
+        m, k, k2, s, g, d = rows[n]
+        window = sum(m_.f[(s + t) % S] for t in range(g))
+        between = sum(m_.y[m, kk, (s + t) % S] for t in range(1, g) for kk in ks[m])
+        return window >= d * (m_.y[m, k, s] + m_.y[m, k2, (s + g) % S] - 1 - between)
+
+    m_.cut_segment = pyo.Constraint(range(len(rows)), rule=rule)
+
+
 def build_stage_milp(instance: Instance, options: MilpOptions = MilpOptions()) -> StageModel:
     """Build the stage MILP of P2 for ``instance``."""
     K, M = instance.num_cps, instance.num_uavs
@@ -485,8 +626,13 @@ def build_stage_milp(instance: Instance, options: MilpOptions = MilpOptions()) -
     collector_at_cp(sm)
     stage_lasts_longest_hover(sm)
     flight_covers_every_uav(sm)
-    edge_in_range_at_both_ends(sm)
-    backhaul_tree_as_flow(sm)
+    if options.backhaul:
+        edge_in_range_at_both_ends(sm)
+        backhaul_tree_as_flow(sm)
+    else:
+        sm.notes.append("backhaul dropped: a relaxation, a lower bound only")
+        for v in sm.model.a.values():
+            v.fix(1.0)
     if options.d_safe:
         separation_at_stages(sm)
     slot_use(sm)
@@ -494,6 +640,10 @@ def build_stage_milp(instance: Instance, options: MilpOptions = MilpOptions()) -
         break_symmetry(sm)
     if options.cuts:
         add_valid_cuts(sm)
+    if options.hover_sync:
+        hover_sync_cut(sm)
+    if options.segment_cuts:
+        segment_flight_cuts(sm)
     m_ = sm.model
     m_.T = pyo.Objective(expr=sum(m_.tau[s] for s in m_.S) + sum(m_.f[s] for s in m_.S), sense=pyo.minimize)
     return sm
