@@ -132,7 +132,7 @@ def test_finest_dt_no_worse_than_p2_beyond_rounding():
         assert g.completion_time <= T_Q / c_eff + 2 * S * dt + 1e-6
         if res.runs[0].proven_optimal:
             assert res.grid_completion_time <= g.completion_time + 1e-6
-    # on this instance P1 actually beats P2, even its certified lower bound (observed 205.6 s against
+    # on this instance P1 actually beats P2, even its certified lower bound (observed 199.6-205.6 s against
     # [212.3, 212.7] s; a regression guard): UAVs fly while others collect
     assert res.refined_completion_time < p2.lower_bound
 
