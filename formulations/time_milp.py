@@ -1180,8 +1180,15 @@ def solve_time_milp(
     elif seeds:
         N, hsrc = seeds[0].num_steps, seeds[0].source
     else:
-        raise PlanningError("no grid-feasible plan to set the horizon (PMTP and CSTP break the inscribed ranges); "
-                            "raise the polygon's J or give a horizon")
+        notes.append("no grid-feasible plan to set the horizon (the seed plans break the inscribed ranges); "
+                     "raise the polygon's J, give a horizon or a warm start")
+        return TimeSolveResult(
+            status="no_plan", lower_bound=t_low, upper_bound=None, gap=None, t_low=t_low, plan=None,
+            plan_source=None, runs=(), candidates=(), wall_s=time.perf_counter() - t0,
+            options=dict(formulation="time-milp", assignment=assignment, dt=opts.dt, time_limit=time_limit, gap=gap,
+                         threads=threads, polygon=polygon, horizon=None, d_safe=d_safe, refine=refine),
+            notes=tuple(notes), dt=opts.dt,
+        )
     notes.append(f"horizon N = {N} steps of {opts.dt} s ({N * opts.dt:.1f} s) from {hsrc}")
     candidates: list[Candidate] = []
     best: dict[str, Any] = {"T": math.inf, "plan": None, "source": None}

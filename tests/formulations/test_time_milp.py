@@ -214,3 +214,11 @@ def test_cli_time_milp(tmp_path, capsys):
     capsys.readouterr()
     assert main(["solve", str(inst), "--formulation", "time-milp"]) == 2  # no --dt
     assert "dt" in capsys.readouterr().err
+
+
+def test_no_grid_plan_is_reported_not_raised():
+    # a CP at the very reach of the rings: every seed needs the full range, which the inscribed 3-gon cuts
+    inst = hand([((1990.0, 0.0), 10.0, 0)], 1, r=2000.0)
+    res = solve_time_milp(inst, dt=10, polygon=3, time_limit=5, threads=1)
+    assert res.status == "no_plan" and res.plan is None and res.upper_bound is None
+    assert any("horizon" in n for n in res.notes)
