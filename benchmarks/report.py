@@ -399,7 +399,7 @@ def write_report(out: str | Path, df: pd.DataFrame | None = None, *, name: str =
             lines += [f"### Other exact methods against `{reference}`'s interval", "",
                       "Where both proved optimality (gap at most 1e-5): is the other method's optimum inside the "
                       "reference's certified interval (1e-6 relative slack)? A model of the same problem must land "
-                      "inside; a relaxation (joint assignment against region) may land below.", ""]
+                      "inside; a relaxation (joint assignment against region) or the time-indexed P1 (no synchronised stages) may land below.", ""]
             lines += _md(agree, [("label", "method", None, False), ("both_proven", "both proven", None, False),
                                  ("inside", "inside", None, False), ("below", "below", None, False),
                                  ("above", "above", None, False)])
