@@ -65,18 +65,21 @@ steps where the rows are present.
 
 **Horizon.** ``N`` is the length in steps of a grid-feasible plan built from a
 stage plan (:func:`grid_from_stage_plan`: every hover rounded up to whole steps,
-every transition split into equal steps inside the speed rows (:math:`c V_{max} \Delta - 0.05` m),
+every transition split into equal steps inside the speed rows (:math:`c V_{max} \Delta (1 - 10^{-4})`),
 accepted only if its ranges satisfy the inscribed polygons at every stage).
 That plan is feasible for the model with ``N`` steps, so the grid optimum needs
-at most ``N`` steps and the horizon loses nothing; the same plan is HiGHS's
-first incumbent. The stage plans tried are PMTP on a copy of the instance whose
+at most ``N`` steps and the horizon loses nothing; the same plan, completed by
+an LP with its binaries fixed (:func:`_complete_start`), is HiGHS's first
+incumbent. The stage plans tried are PMTP on a copy of the instance whose
 ranges are shrunk to :math:`c\,r - 0.01` m (so that its stages keep the
 inscribed ranges), then PMTP and CSTP as they are, then a warm start given by
 the caller; the shortest grid plan is kept.
 
-**Margins.** The speed and range rows are written ``ROW_MARGIN`` = 5 cm
-inside the polygons (:math:`c V_{max}\Delta - 0.05`, :math:`c\,r_e - 0.05`) and the
-separation rows 10 cm outside :math:`d_{safe}`. A collection binary may be
+**Margins.** The range rows are written ``ROW_MARGIN`` = 5 cm inside the
+polygons (:math:`c\,r_e - 0.05`), the speed rows a relative 1e-4 inside
+(:math:`c V_{max}\Delta (1 - 10^{-4})`, 1.5 cm at 30 m/s and 5 s; relative, so that a
+step cut in halves keeps it exactly), and the separation rows 10 cm outside
+:math:`d_{safe}`. A collection binary may be
 fractional by HiGHS's integrality tolerance (1e-6), which the big-M rows turn
 into up to about a centimetre of position error; the read-back snaps every
 collector onto its CP, and the margins keep the snapped plan inside the exact
@@ -133,7 +136,8 @@ __all__ = [
 ]
 
 MAX_STEPS = 20000  # a horizon longer than this is refused (dt far too small for the instance)
-ROW_MARGIN = 0.05  # m inside every speed and range row (module docstring, *Margins*)
+ROW_MARGIN = 0.05  # m inside every range row (module docstring, *Margins*)
+SPEED_MARGIN = 1e-4  # relative, inside every speed row: c V_max dt (1 - 1e-4); halves exactly when dt does
 SHRINK_MARGIN = 0.1  # m below c r for the PMTP run that seeds the horizon
 SEP_MARGIN = 0.1  # m beyond d_safe in the separation rows
 
@@ -278,7 +282,7 @@ def grid_from_stage_plan(instance: Instance, plan: StagePlan, dt: float, polygon
 
     Every stage becomes ``max n_k`` hover steps over its served CPs (each served
     UAV collects its CP in the first ``n_k`` of them); every transition becomes
-    ``ceil(V_max f_s / (c V_max dt - ROW_MARGIN) - 1e-9)`` equal steps along the
+    ``ceil(f_s / (c dt (1 - SPEED_MARGIN)) - 1e-9)`` equal steps along the
     straight flights (each inside the model's speed rows).
     The transition's tree is used for its steps and for the stage's hover. The
     plan fits when every tree edge satisfies the inscribed range polygon at
@@ -315,7 +319,7 @@ def grid_from_stage_plan(instance: Instance, plan: StagePlan, dt: float, polygon
             coll.append(row)
             trees.append(tree)
         dist = float(np.max(np.linalg.norm(nxt.xy - st.xy, axis=1))) if M else 0.0
-        nf = math.ceil(dist / (c * instance.v_max * dt - ROW_MARGIN) - 1e-9) if dist > 1e-9 else 0
+        nf = math.ceil(dist / (c * instance.v_max * dt * (1 - SPEED_MARGIN)) - 1e-9) if dist > 1e-9 else 0
         for n in range(nf):
             knots.append((1 - n / nf) * st.xy + (n / nf) * nxt.xy)
             coll.append(np.full(M, -1, dtype=int))
@@ -454,11 +458,11 @@ def step_within_speed(tm: TimeModel) -> None:
     r"""Every step is at most :math:`V_{max}\,\Delta` long (eq. 15), by the inscribed J-gon.
 
     :math:`u_l \cdot (q_{m,n+1} - q_{mn}) \le \cos(\pi/J)\, V_{max} \Delta` for every
-    direction (MODEL.md section 8), less ``ROW_MARGIN``: it implies the exact norm bound.
+    direction (MODEL.md section 8), times ``1 - SPEED_MARGIN``: it implies the exact norm bound.
     """
     m_, inst = tm.model, tm.instance
     U = _directions(tm.options.polygon)
-    cap = tm.options.shrink * inst.v_max * tm.options.dt - ROW_MARGIN
+    cap = tm.options.shrink * inst.v_max * tm.options.dt * (1 - SPEED_MARGIN)
     m_.L = pyo.RangeSet(0, len(U) - 1)
     m_.speed = pyo.Constraint(
         m_.U, m_.N, m_.L,
@@ -657,9 +661,6 @@ def build_time_milp(instance: Instance, options: TimeMilpOptions, num_steps: int
     """Build the time-indexed MILP of P1 with ``num_steps`` steps (module docstring)."""
     if num_steps < 1:
         raise InputError("horizon", num_steps, "at least one step is needed")
-    if options.shrink * instance.v_max * options.dt <= 10 * ROW_MARGIN:
-        raise InputError("dt", options.dt, f"a step of at most {options.shrink * instance.v_max * options.dt:.3f} m "
-                         f"is too short for the rows' {ROW_MARGIN} m margin")
     if num_steps > MAX_STEPS:
         raise InputError("dt", options.dt, f"{num_steps} steps > {MAX_STEPS}: the step is too short for this instance")
     K, M = instance.num_cps, instance.num_uavs
@@ -829,6 +830,35 @@ def _set_sep_start(tm: TimeModel) -> bool:
         if not ok:
             return False
     return True
+
+
+def _complete_start(tm: TimeModel, time_limit: float = 30.0) -> bool:
+    """Make the values set by :func:`_set_start` an exactly feasible point, or say it cannot.
+
+    A grid plan read back from an earlier solve satisfies its rows only to
+    HiGHS's tolerances (a binary at ``1 - 1e-6`` times a big-M of ``1e4`` m is a
+    centimetre), and HiGHS rejects a MIP start that breaks a row by more than
+    its feasibility tolerance. So the binaries are fixed at their (rounded)
+    values and the LP in the continuous variables is solved; its solution
+    (positions, flows) completes the start. ``False`` if that LP has no solution.
+    """
+    m_ = tm.model
+    fixed = []
+    for v in m_.component_data_objects(pyo.Var):
+        if v.is_binary() and not v.fixed:
+            v.fix(float(round(v.value or 0.0)))
+            fixed.append(v)
+    try:
+        lp = SolverFactory("highs")
+        res = lp.solve(m_, time_limit=time_limit, load_solutions=False, raise_exception_on_nonoptimal_result=False,
+                       threads=1)
+        ok = res.termination_condition == TerminationCondition.convergenceCriteriaSatisfied
+        if ok:
+            res.solution_loader.load_vars()
+    finally:
+        for v in fixed:
+            v.unfix()
+    return ok
 
 
 def _push_start(opt, tm: TimeModel) -> None:
@@ -1121,7 +1151,7 @@ def _seed_grids(instance: Instance, opts: TimeMilpOptions, warm_start: StagePlan
             notes.append("horizon: the warm grid breaks d_safe; not used")
         else:
             found.append(g)
-    found.sort(key=lambda g: g.num_steps)
+    found.sort(key=lambda g: (g.num_steps, 0 if "/" in g.source else 1))  # on ties, the coarser MILP's plan
     return found
 
 
@@ -1216,13 +1246,13 @@ def solve_time_milp(
     spent = 0.0
     for rnd in range(sep_rounds + 1):
         nv, nb, nc = _count(tm.model)
-        start = next((g for g in seeds if g.num_steps <= N), None)
-        if start is not None:
-            if _set_start(tm, start):
+        for start in (g for g in seeds if g.num_steps <= N):  # the shortest seed that the model accepts
+            if _set_start(tm, start) and _complete_start(tm):
                 _push_start(opt, tm)
                 if rnd == 0:
                     notes.append(f"warm-started from {start.source} ({start.num_steps} steps)")
-            elif rnd == 0:
+                break
+            if rnd == 0:
                 notes.append(f"{start.source} does not fit this model as a start; not used")
         left = None if time_limit is None else max(time_limit - spent, 0.01)
         ts = time.perf_counter()

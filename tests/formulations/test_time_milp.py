@@ -14,7 +14,7 @@ import pytest
 
 from formulations.solve import solve_stage_milp
 from formulations.time_milp import (
-    ROW_MARGIN,
+    SPEED_MARGIN,
     GridPlan,
     TimeMilpOptions,
     _separation_breaks,
@@ -111,7 +111,7 @@ def test_joint_mode_and_no_lower_bound():
 def test_finest_dt_no_worse_than_p2_beyond_rounding():
     # Tolerance, argued: let Q be the stage MILP's upper-variant plan (inscribed ranges, as the grid's) with S
     # stages and time T_Q. grid_from_stage_plan(Q) rounds each of the S hovers up to whole steps and cuts each
-    # flight f_s into ceil(v f_s / (c v dt - 0.05)) steps (0.05 m: ROW_MARGIN), so, with c' = c - 0.05 / (v dt),
+    # flight f_s into ceil(f_s / (c' dt)) steps, c' = c (1 - SPEED_MARGIN) (the speed rows' margin), so
     # it lasts at most T_Q / c' + 2 S dt; where it fits the grid's rows it is a grid plan, the grid optimum is
     # no longer, and refinement only shortens it:
     #     refined <= grid <= T_Q / c' + 2 S dt,   c = cos(pi / 32).
@@ -122,7 +122,7 @@ def test_finest_dt_no_worse_than_p2_beyond_rounding():
     p2 = solve_stage_milp(inst, time_limit=30, threads=1, refine=False, heuristics=("pmtp",), oa_rounds=1)
     Q = next(r for r in p2.runs if r.variant == "upper").stage_plan
     T_Q, S = Q.completion_time(inst), len(Q.stages)
-    c_eff = C32 - ROW_MARGIN / (inst.v_max * dt)
+    c_eff = C32 * (1 - SPEED_MARGIN)
     tol = T_Q / c_eff - T_Q + 2 * S * dt
     res = solve(inst, dt)
     assert res.grid_completion_time <= T_Q + tol + 1e-6
