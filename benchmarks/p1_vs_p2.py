@@ -186,6 +186,27 @@ def report(df: pd.DataFrame, out: Path, command: str, ref: dict[str, dict], figu
                   "each UAV collects (colour) and flies (grey).", ""]
         for png, cap in figures:
             lines += [f"![{cap}]({png})", "", cap, ""]
+    hit = df[df["milp_status"] != "convergenceCriteriaSatisfied"]
+    lines += ["", "## Reading", "",
+              "- **Why P1 can beat P2.** A stage plan makes every UAV wait while any one collects and makes all "
+              "arrive together; in P1 a relay can reposition, or a collector fly on, while another UAV collects "
+              "(the timelines above). Where the best P1 time equals `T_low`, it is P1's optimum (T_low bounds P1).",
+              "- **Bounds.** Every P1 time is an upper bound on P1's optimum (a verified plan). HiGHS's dual bound "
+              "(`incumbent / bound`) bounds only the grid model, never P1; the only lower bound on P1 here is "
+              "`T_low`. So `P1 below P2` measures plans, and where P1 beats even the certified P2 lower bound "
+              "(P2 gap about 0), the synchronisation provably costs at least that much on that instance.",
+              "- **As dt shrinks** the grid's rounding (every hover and flight rounded up to whole steps; at "
+              "dt = 20 s the 5-30 s hovers cost a whole step each) falls, so the grid optimum falls; the refined "
+              "time need not fall monotonically, since the MILP optimises the grid time and the refinement is "
+              "local to the structure it is given (collection steps, trees). The model grows as 1/dt in steps "
+              "and HiGHS proves optimality less often: " + f"{len(hit)} of {len(df)} solves stopped at the "
+              f"{df['time_limit'].iloc[0]:g} s limit (their incumbent and grid bound are in the table).",
+              "- **Seeds.** Each solve's first incumbent is the shortest grid plan among PMTP (run at ranges "
+              "shrunk to the inscribed polygon), PMTP, CSTP and the next coarser grid's MILP plan cut in "
+              "halves; so, where that start is accepted, a finer grid ends no worse on the grid than the coarser one.",
+              "- **Not covered**: joint assignment; K > 6; longer time limits. Load is the 1-minute load average "
+              "when the solve started; the machine's 2 cores were shared with two other jobs, so times are "
+              "indicative."]
     lines += ["", "## Command", "", "```bash", command, "```", "", "## Machine and versions", "",
               environment_markdown(), ""]
     (out / "README.md").write_text("\n".join(lines))

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 from pathlib import Path
 from typing import Iterable, Sequence
 
@@ -99,7 +100,11 @@ def gap_table(df: pd.DataFrame, reference: str) -> pd.DataFrame:
 
 
 def interval_agreement(df: pd.DataFrame, reference: str, rel: float = 1e-6) -> pd.DataFrame:
-    """Per exact label: on instances both it and ``reference`` proved, is its optimum in ``[L, U]``?"""
+    """Per exact label: where it proved optimality, is its optimum inside ``reference``'s interval?
+
+    The reference's certified interval ``[L, U]`` holds whether or not the
+    reference closed it; ``rel`` is the relative slack on both ends.
+    """
     ref = _per_instance(df, reference).set_index("instance")
     rows = []
     for label in dict.fromkeys(df.loc[df["method"].isin(EXACT), "label"]):
@@ -107,11 +112,11 @@ def interval_agreement(df: pd.DataFrame, reference: str, rel: float = 1e-6) -> p
             continue
         d = _per_instance(df, label).set_index("instance")
         both = [i for i in d.index if i in ref.index and d.loc[i, "gap"] <= PROVEN_GAP
-                and ref.loc[i, "gap"] <= PROVEN_GAP]
+                and pd.notna(ref.loc[i, "lower_bound"]) and pd.notna(ref.loc[i, "upper_bound"])]
         t = d.loc[both, "upper_bound"] if both else pd.Series(dtype=float)
         lo = ref.loc[both, "lower_bound"] * (1 - rel) if both else t
         up = ref.loc[both, "upper_bound"] * (1 + rel) if both else t
-        rows.append({"label": label, "both_proven": len(both), "inside": int(((t >= lo) & (t <= up)).sum()),
+        rows.append({"label": label, "proven": len(both), "inside": int(((t >= lo) & (t <= up)).sum()),
                      "below": int((t < lo).sum()), "above": int((t > up).sum())})
     return pd.DataFrame(rows)
 
@@ -324,6 +329,10 @@ def _environment_lines(df: pd.DataFrame) -> list[str]:
         vals = sorted({str(v) for v in df[c].dropna()})
         if vals:
             out.append(f"- {c[4:]}: {', '.join(vals)}")
+    if "load_1m" in df and df["load_1m"].notna().any():
+        load = pd.to_numeric(df["load_1m"], errors="coerce")
+        out.append(f"- 1-minute load average when tasks finished: median {load.median():.1f}, max {load.max():.1f} "
+                   f"({os.cpu_count()} cores here)")
     stamps = df["finished_utc"].dropna()
     if len(stamps):
         out.append(f"- rows finished between {stamps.min()} and {stamps.max()} (UTC)")
@@ -397,10 +406,10 @@ def write_report(out: str | Path, df: pd.DataFrame | None = None, *, name: str =
         agree = interval_agreement(df, reference)
         if len(agree):
             lines += [f"### Other exact methods against `{reference}`'s interval", "",
-                      "Where both proved optimality (gap at most 1e-5): is the other method's optimum inside the "
+                      "Where the other method proved optimality (gap at most 1e-5): is its optimum inside the "
                       "reference's certified interval (1e-6 relative slack)? A model of the same problem must land "
                       "inside; a relaxation (joint assignment against region) or the time-indexed P1 (no synchronised stages) may land below.", ""]
-            lines += _md(agree, [("label", "method", None, False), ("both_proven", "both proven", None, False),
+            lines += _md(agree, [("label", "method", None, False), ("proven", "proven", None, False),
                                  ("inside", "inside", None, False), ("below", "below", None, False),
                                  ("above", "above", None, False)])
             lines.append("")

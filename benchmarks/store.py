@@ -22,10 +22,10 @@ COLUMNS = (
     "key", "config", "family", "instance", "K", "M", "instance_seed", "sweep_param", "sweep_value",
     "method", "label", "options", "time_limit_s", "repetition", "status", "solver_status",
     "completion_time", "lower_bound", "upper_bound", "gap", "nodes", "wall_s", "task_wall_s", "error",
-    "finished_utc", "recipe", "extra", "trace",
+    "finished_utc", "load_1m", "recipe", "extra", "trace",
 )
 _FLOATS = ("completion_time", "lower_bound", "upper_bound", "gap", "wall_s", "task_wall_s", "sweep_value",
-           "time_limit_s")
+           "time_limit_s", "load_1m")
 _INTS = ("K", "M", "instance_seed", "nodes", "repetition")
 
 

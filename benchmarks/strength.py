@@ -56,6 +56,14 @@ CONFIGS: dict[str, dict] = {
     "default+segment_all": DEFAULT | dict(segment_cuts=10_000),
     "all": DEFAULT | dict(hover_sync=True, segment_cuts=3),
     "all+segment_all": DEFAULT | dict(hover_sync=True, segment_cuts=10_000),
+    "all+no_backhaul": DEFAULT | dict(hover_sync=True, segment_cuts=3, backhaul=False),
+    "plain+conflicts": PLAIN | dict(conflicts=True),
+    "default+conflicts": DEFAULT | dict(conflicts=True),
+    "default+conflicts+hover_sync": DEFAULT | dict(conflicts=True, hover_sync=True),
+    "all+conflicts": DEFAULT | dict(conflicts=True, hover_sync=True, segment_cuts=3),
+    "plain+hover_conflict": PLAIN | dict(hover_conflict=True),
+    "default+hover_conflict": DEFAULT | dict(hover_conflict=True),
+    "default+conflicts+hover_conflict": DEFAULT | dict(conflicts=True, hover_conflict=True),
 }
 
 # name -> (K, M, seed)
@@ -71,7 +79,7 @@ def _model_options(inst, mode: str, cfg: dict):
     if mode == "region" and cfg.get("use_tour_bounds", True):
         lb = lower_bound(inst)
         t_low, tours = lb.t_low, tuple(u.tour_lower_bound for u in lb.per_uav)
-    keys = ("flow", "cuts", "symmetry", "big_m", "hover_sync", "segment_cuts")
+    keys = ("flow", "cuts", "symmetry", "big_m", "hover_sync", "segment_cuts", "backhaul", "conflicts", "hover_conflict")
     return MilpOptions(assignment=mode, stages=max(inst.num_cps, 1), t_low=t_low, tour_bounds=tours,
                        **{k: cfg[k] for k in keys if k in cfg})
 

@@ -92,6 +92,7 @@ def _finish(row: dict[str, Any], wall: float) -> dict[str, Any]:
     row.setdefault("wall_s", wall)
     row["task_wall_s"] = wall
     row["finished_utc"] = datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
+    row["load_1m"] = os.getloadavg()[0] if hasattr(os, "getloadavg") else None  # the machine is shared: say so
     row.update(_environment())
     return row
 
