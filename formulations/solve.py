@@ -468,6 +468,9 @@ def solve_stage_milp(
     use_warm_start: bool = True,
     use_tour_bounds: bool = True,
     highs_options: Mapping[str, Any] | None = None,
+    backhaul: bool = True,
+    conflicts: bool = False,
+    hover_conflict: bool = False,
 ) -> SolveResult:
     """The certified sandwich of the stage model (module docstring).
 
@@ -477,7 +480,9 @@ def solve_stage_milp(
     ``big_m``, ``hover_sync`` and ``segment_cuts`` are :class:`MilpOptions`'s;
     ``use_tour_bounds=False`` keeps ``T_low`` and the tour bounds out of the
     model (they still enter the certified lower bound in region mode).
-    ``highs_options`` go to HiGHS as they are. The plain big-M model of the
+    ``highs_options`` go to HiGHS as they are. ``backhaul=False`` drops the
+    range rows and flows (a relaxation: its dual bound is still a valid lower
+    bound; its plans are not, and fail verification if offered). The plain big-M model of the
     formulation-strength benchmark is ``flow="single", cuts=False,
     symmetry=False, oa_rounds=0, big_m="naive", use_warm_start=False``.
     """
@@ -528,7 +533,8 @@ def solve_stage_milp(
     base = MilpOptions(assignment=assignment, stages=S, polygon=polygon, flow=flow, d_safe=d_safe,
                        motion_only=motion_only, cuts=cuts, symmetry=symmetry,
                        t_low=t_low if use_tour_bounds else None, tour_bounds=tour_bounds if use_tour_bounds else None,
-                       big_m=big_m, hover_sync=hover_sync, segment_cuts=segment_cuts)
+                       big_m=big_m, hover_sync=hover_sync, segment_cuts=segment_cuts, backhaul=backhaul,
+                       conflicts=conflicts, hover_conflict=hover_conflict)
     runs: list[MilpRun] = []
     start = (warm_start if warm_start is not None else heur_plans.get("pmtp")) if use_warm_start else None
     for variant in variants:
@@ -569,7 +575,8 @@ def solve_stage_milp(
                 polygon=polygon, stages=S, flow=flow, d_safe=d_safe, motion_only=motion_only, cuts=cuts,
                 symmetry=symmetry, refine=refine, warm_start=start.method if start is not None else None,
                 oa_rounds=oa_rounds, big_m=big_m, hover_sync=hover_sync, segment_cuts=segment_cuts,
-                use_tour_bounds=use_tour_bounds, highs_options=dict(highs_options or {}))
+                use_tour_bounds=use_tour_bounds, highs_options=dict(highs_options or {}), backhaul=backhaul,
+                conflicts=conflicts, hover_conflict=hover_conflict)
     return SolveResult(
         status=status, lower_bound=lower, upper_bound=upper, gap=gap_v, t_low=t_low, plan=best.plan,
         plan_source=best.source, runs=tuple(runs), candidates=tuple(candidates),

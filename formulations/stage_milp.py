@@ -101,6 +101,12 @@ class MilpOptions:
     backhaul
         ``False`` drops the range rows and flows (a relaxation: a lower bound
         only; its plans are not stage plans with a backhaul).
+    conflicts
+        Add :func:`relay_conflict_cuts` (pairs of CPs that no stage can serve
+        together, since no placement of the other UAVs connects both to the BS).
+    hover_conflict
+        Add :func:`hover_conflict_cut` (the least total hover of any grouping of
+        the CPs into stages that the backhaul allows).
     """
 
     variant: str = "lower"
@@ -118,6 +124,8 @@ class MilpOptions:
     hover_sync: bool = False
     segment_cuts: int = 0
     backhaul: bool = True
+    conflicts: bool = False
+    hover_conflict: bool = False
 
     def __post_init__(self) -> None:
         choices = {"variant": ("lower", "upper"), "assignment": ("region", "joint"), "flow": ("single", "multi"),
@@ -600,6 +608,181 @@ def segment_flight_cuts(sm: StageModel) -> None:
     m_.cut_segment = pyo.Constraint(range(len(rows)), rule=rule)
 
 
+def _disks_meet(centres: list[np.ndarray], radii: list[float], tol: float) -> bool:
+    """Whether some point lies within every disk (each radius widened by ``tol``).
+
+    If the intersection of disks is not empty, its boundary has a vertex (a
+    point where two circles cross, inside every disk) or is one whole circle
+    (a disk inside all the others, whose centre then lies in all). So testing
+    the centres and the pairwise crossing points decides it.
+    """
+    r = [x + tol for x in radii]
+    cands = list(centres)
+    for a in range(len(centres)):
+        for b in range(a + 1, len(centres)):
+            ca, cb = centres[a], centres[b]
+            d = float(np.hypot(*(cb - ca)))
+            if d > r[a] + r[b]:
+                return False
+            if d < 1e-12:
+                continue
+            u = (cb - ca) / d
+            x = (d * d + r[a] ** 2 - r[b] ** 2) / (2 * d)
+            h = math.sqrt(max(r[a] ** 2 - x * x, 0.0))
+            n = np.array([-u[1], u[0]])
+            cands += [ca + u * x + n * h, ca + u * x - n * h, ca + u * min(r[a], d)]
+    return any(all(float(np.hypot(*(p - c))) <= rr + tol for c, rr in zip(centres, r)) for p in cands)
+
+
+def relay_cannot_join(instance: Instance, points: list[np.ndarray], free: int, tol: float = 1.0) -> bool | None:
+    """``True`` if no placement of ``free`` more UAVs (anywhere in the plane) connects the BS and
+    UAVs at ``points`` by edges within range; ``False`` if one does; ``None`` if not decided
+    (more than one free UAV needed to join three or more components)."""
+    bs = np.asarray(instance.bs, float)
+    nodes = [bs] + [np.asarray(p, float) for p in points]
+    rng = lambda i, j: instance.r_u2b if 0 in (i, j) else instance.r_u2u  # noqa: E731
+    par = list(range(len(nodes)))
+
+    def root(i):
+        while par[i] != i:
+            i = par[i]
+        return i
+
+    for i in range(len(nodes)):
+        for j in range(i + 1, len(nodes)):
+            if float(np.hypot(*(nodes[i] - nodes[j]))) <= rng(i, j) + tol:
+                par[root(i)] = root(j)
+    comps: dict[int, list[int]] = {}
+    for i in range(len(nodes)):
+        comps.setdefault(root(i), []).append(i)
+    if len(comps) == 1:
+        return False
+    if free == 0:
+        return True
+    if free > 1:
+        return None
+    # one free UAV must be in range of some node of every component (UAV range r_u2u, BS range r_u2b)
+    import itertools
+
+    for pick in itertools.product(*comps.values()):
+        if _disks_meet([nodes[i] for i in pick], [instance.r_u2b if i == 0 else instance.r_u2u for i in pick], tol):
+            return False
+    return True
+
+
+def relay_conflict_cuts(sm: StageModel) -> None:
+    r"""Two CPs that no stage can serve together (eqs. 11-13 at the stage, exact norms).
+
+    If UAVs sit at :math:`p_k` and :math:`p_{k'}` and no placement of the other
+    :math:`M - 2` UAVs *anywhere in the plane* gives a graph of in-range edges
+    (``r_u2b`` to the BS, ``r_u2u`` between UAVs) connecting the BS and every UAV
+    (:func:`relay_cannot_join`, decided exactly for :math:`M - 2 \le 1` free UAVs;
+    pairs it cannot decide get no row), then no stage of the exact model serves
+    both: the transition leaving that stage needs a tree in range at that stage.
+    Serving UAVs are pinned and any other UAV is only more constrained than
+    "anywhere", so the row is valid. Two CPs served in one stage are served by
+    two different UAVs (one CP per UAV per stage), so the row aggregates over
+    UAVs: :math:`\sum_m y_{mks} + \sum_m y_{mk's} \le 1` for every stage. A
+    tolerance of 1 m counts near misses as compatible (fewer rows, still valid).
+    In region mode only pairs with different owners are checked (same owner
+    cannot share a stage anyway).
+    """
+    m_, inst = sm.model, sm.instance
+    M, K, xy = inst.num_uavs, inst.num_cps, inst.cp_xy
+    if M < 2:
+        return
+    ms = {k: [m for (m, kk) in m_.Y if kk == k] for k in range(K)}
+    pairs = []
+    for k in range(K):
+        for k2 in range(k + 1, K):
+            if sm.options.assignment == "region" and inst.cps[k].uav == inst.cps[k2].uav:
+                continue
+            if relay_cannot_join(inst, [xy[k], xy[k2]], M - 2) is True:
+                pairs.append((k, k2))
+    sm.notes.append(f"{len(pairs)} relay conflict pairs")
+    if not pairs:
+        return
+    m_.cut_conflict = pyo.Constraint(
+        range(len(pairs)), m_.S,
+        rule=lambda _, n, s: sum(m_.y[m, pairs[n][0], s] for m in ms[pairs[n][0]])
+        + sum(m_.y[m, pairs[n][1], s] for m in ms[pairs[n][1]]) <= 1,
+    )
+
+
+def stage_groups(instance: Instance, assignment: str) -> list[tuple[int, ...]]:
+    """Every set of CPs that one stage of the exact model may serve together.
+
+    At most one CP per UAV (region: distinct owners; joint: at most ``M``), and not
+    excluded by :func:`relay_cannot_join` with the other UAVs free (a pair or a
+    larger group whose UAVs plus the free ones cannot be connected to the BS; a
+    group containing such a pair neither). Groups it cannot decide are kept.
+    """
+    import itertools
+
+    K, M, xy = instance.num_cps, instance.num_uavs, instance.cp_xy
+    own = [cp.uav for cp in instance.cps]
+    bad_pair = set()
+    out: list[tuple[int, ...]] = []
+    for size in range(1, min(M, K) + 1):
+        for g in itertools.combinations(range(K), size):
+            if assignment == "region" and len({own[k] for k in g}) < size:
+                continue
+            if size >= 3 and any(p in bad_pair for p in itertools.combinations(g, 2)):
+                continue
+            if size >= 2 and relay_cannot_join(instance, [xy[k] for k in g], M - size) is True:
+                if size == 2:
+                    bad_pair.add(g)
+                continue
+            out.append(g)
+    return out
+
+
+def hover_conflict_bound(instance: Instance, assignment: str) -> float:
+    r"""The least total hover of any plan, stages grouped as the backhaul allows.
+
+    Every stage plan of the exact model partitions the CPs into the sets its
+    stages serve, each set one of :func:`stage_groups`, and
+    :math:`\sum_s \tau_s \ge \sum_{\text{stages}} \max` hover of the set
+    (eqs. 23-25). So the optimum of the set-partitioning problem
+    :math:`\min \sum_g c_g x_g`, :math:`\sum_{g \ni k} x_g = 1`, :math:`x \in \{0,1\}`,
+    :math:`c_g = \max_{k \in g} T_k`, bounds the total hover from below. It is
+    solved by HiGHS (``scipy.optimize.milp``) with zero gap, and its *dual bound*
+    is returned (the optimum when proven); if it fails, the sorted-matching bound
+    :func:`hover_sync_groups`, which ignores the backhaul, is returned instead.
+    Always at least that bound when solved (fewer groups than it allows).
+    """
+    from scipy.optimize import Bounds, LinearConstraint, milp
+
+    K = instance.num_cps
+    if K == 0:
+        return 0.0
+    groups = stage_groups(instance, assignment)
+    A = np.zeros((K, len(groups)))
+    for j, g in enumerate(groups):
+        A[list(g), j] = 1.0
+    c = np.array([max(float(instance.hover[k]) for k in g) for g in groups])
+    res = milp(c, constraints=LinearConstraint(A, 1, 1), integrality=np.ones(len(groups)), bounds=Bounds(0, 1),
+               options={"mip_rel_gap": 0.0, "time_limit": 60.0})
+    fallback = hover_sync_groups(instance, assignment)
+    bound = getattr(res, "mip_dual_bound", None)
+    if res.status == 0 and bound is not None and np.isfinite(bound):
+        return float(max(min(bound, res.fun), fallback))
+    return fallback
+
+
+def hover_conflict_cut(sm: StageModel) -> None:
+    r""":math:`\sum_s \tau_s \ge H_{conf}` (:func:`hover_conflict_bound`).
+
+    Valid for every plan of the exact model, hence for both variants (the
+    ranges behind it are exact, like the tour bounds behind ``T_low``). With the
+    tour cuts, :math:`T \ge H_{conf} + \max_m TSP_m / v_{max}` (region).
+    """
+    m_ = sm.model
+    h = hover_conflict_bound(sm.instance, sm.options.assignment)
+    sm.notes.append(f"hover bound with relay conflicts {h:.3f} s")
+    m_.cut_hover_conflict = pyo.Constraint(expr=sum(m_.tau[s] for s in m_.S) >= h)
+
+
 def build_stage_milp(instance: Instance, options: MilpOptions = MilpOptions()) -> StageModel:
     """Build the stage MILP of P2 for ``instance``."""
     K, M = instance.num_cps, instance.num_uavs
@@ -644,6 +827,10 @@ def build_stage_milp(instance: Instance, options: MilpOptions = MilpOptions()) -
         hover_sync_cut(sm)
     if options.segment_cuts:
         segment_flight_cuts(sm)
+    if options.conflicts:
+        relay_conflict_cuts(sm)
+    if options.hover_conflict:
+        hover_conflict_cut(sm)
     m_ = sm.model
     m_.T = pyo.Objective(expr=sum(m_.tau[s] for s in m_.S) + sum(m_.f[s] for s in m_.S), sense=pyo.minimize)
     return sm

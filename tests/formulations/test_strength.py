@@ -17,14 +17,15 @@ import numpy as np
 import pytest
 
 from formulations.solve import lp_relaxation_bound, solve_milp, solve_stage_milp
-from formulations.stage_milp import MilpOptions, hover_sync_groups
+from formulations.stage_milp import (MilpOptions, hover_conflict_bound, hover_sync_groups, relay_cannot_join,
+                                     stage_groups)
 from heuristics.bound import lower_bound
 from seamless.generate import generate_instance
 
 CASES = [((4, 2, 0), "region"), ((4, 2, 7), "region"), ((3, 2, 1), "joint")]
 PLAIN = dict(flow="single", cuts=False, symmetry=False, big_m="naive")
 SAME = [dict(flow="multi"), dict(big_m="tight"), dict(symmetry=True), dict(hover_sync=True)]
-TIGHTER = [dict(segment_cuts=2), dict(flow="multi", big_m="tight", cuts=True, symmetry=True,
+TIGHTER = [dict(conflicts=True, hover_conflict=True), dict(flow="multi", big_m="tight", cuts=True, symmetry=True,
                                                         hover_sync=True, segment_cuts=100)]
 
 
@@ -72,6 +73,12 @@ def test_strengthenings_keep_the_optimum(case, solved):
         assert plain.objective - 1e-6 <= run.objective <= cert.upper_bound + 1e-6, kw
     # the default model with the tangent rounds reaches the certified optimum from below
     assert cert.lower_bound <= cert.upper_bound + 1e-6
+    # the optimal plan's stages are allowed groups, and its total hover is at least the conflict bound
+    plan = cert.plan
+    groups = set(stage_groups(inst, mode))
+    assert all(tuple(sorted(k for _, k in st.serve)) in groups for st in plan.stages if st.serve)
+    assert sum(plan.hovers(inst)) >= hover_conflict_bound(inst, mode) - 1e-6
+    assert hover_conflict_bound(inst, mode) >= hover_sync_groups(inst, mode) - 1e-9
 
 
 def test_plain_options_through_the_sandwich():
@@ -107,6 +114,22 @@ def test_hover_sync_is_the_least_total_hover():
             continue
         best_j = min(best_j, sum(max(hov[k] for k in g) for g in groups.values()))
     assert hover_sync_groups(inst, "joint") == pytest.approx(best_j)
+
+
+def test_relay_conflicts_by_hand():
+    from seamless.instance import CP, Instance
+
+    # BS at 0, ranges 1000: UAVs at (1500, 0) and (-1500, 0) need two relays; one free UAV cannot join both
+    inst = Instance("hand", (0.0, 0.0), 3, 1000.0, 1000.0, 10.0, 30.0,
+                    (CP((1500.0, 0.0), 5.0, 0), CP((-1500.0, 0.0), 7.0, 1), CP((0.0, 1500.0), 3.0, 2)))
+    assert relay_cannot_join(inst, [np.array([1500.0, 0]), np.array([-1500.0, 0])], 1) is True
+    # both on the same side: one relay at (750, 0) reaches the BS and both
+    assert relay_cannot_join(inst, [np.array([1500.0, 0]), np.array([1500.0, 300.0])], 1) is False
+    assert relay_cannot_join(inst, [np.array([500.0, 0])], 0) is False
+    assert relay_cannot_join(inst, [np.array([1500.0, 0])], 0) is True
+    # no two CPs can share a stage here, so the hover bound is the sum of all hovers
+    assert hover_conflict_bound(inst, "region") == pytest.approx(15.0)
+    assert hover_sync_groups(inst, "region") == pytest.approx(7.0)
 
 
 def test_new_options_are_checked():
