@@ -24,6 +24,7 @@ Run: ``python -m benchmarks.p1_vs_p2 --out results/p1_vs_p2 --dt 20 10 5 --time-
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import sys
 import time
@@ -78,11 +79,31 @@ def run_one(inst: Instance, dt: float, time_limit: float, threads: int, out: Pat
     )
     plans = out / "plans"
     plans.mkdir(parents=True, exist_ok=True)
+    row["notes"] = " | ".join(res.notes)
+    if res.grid is not None:  # the grid plan itself, to seed the next finer grid on a resumed run
+        g = res.grid
+        (plans / f"{inst.name}-dt{dt:g}-grid.json").write_text(json.dumps(
+            {"dt": g.dt, "source": g.source, "q": g.q.tolist(), "collect": g.collect.tolist(),
+             "trees": [list(map(list, t)) for t in g.trees] if g.trees is not None else None}))
     if res.milp_plan is not None:
         save_plan(res.milp_plan, plans / f"{inst.name}-dt{dt:g}-milp.json")
     if res.plan is not None:
         save_plan(res.plan, plans / f"{inst.name}-dt{dt:g}-best.json")
     return row, res
+
+
+def load_grid(path: Path):
+    """A grid plan saved by :func:`run_one`, or ``None``."""
+    import numpy as np
+
+    from formulations.time_milp import GridPlan
+
+    if not path.exists():
+        return None
+    d = json.loads(path.read_text())
+    trees = None if d["trees"] is None else tuple(tuple(tuple(e) for e in t) for t in d["trees"])
+    return GridPlan(q=np.array(d["q"], float), collect=np.array(d["collect"], int), trees=trees, dt=float(d["dt"]),
+                    source=d["source"])
 
 
 def figure(inst: Instance, plan_path: Path, png: Path, title: str) -> None:
@@ -240,6 +261,7 @@ def main(argv: list[str] | None = None) -> None:
             warm = None  # the coarser grid's plan seeds the finer grid (dt in decreasing order)
             for dt in sorted(args.dt, reverse=True):
                 if (name, float(dt)) in done:
+                    warm = load_grid(out / "plans" / f"{name}-dt{dt:g}-grid.json") or warm
                     continue
                 row, res = run_one(inst, dt, args.time_limit, args.threads, out, warm)
                 warm = res.grid if res.grid is not None else warm

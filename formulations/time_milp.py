@@ -741,7 +741,7 @@ def grid_from_model(tm: TimeModel) -> GridPlan | None:
 
 
 def _set_start(tm: TimeModel, g: GridPlan) -> bool:
-    """Put a grid plan (shorter than the horizon: padded with idle steps at the start) into the variables."""
+    """Put a grid plan into the variables (rotated for the symmetry breaking; idle steps after its end)."""
     m_, inst, N = tm.model, tm.instance, tm.num_steps
     M = inst.num_uavs
     L = g.num_steps
@@ -1237,6 +1237,19 @@ def solve_time_milp(
 
     t1 = time.perf_counter()
     tm = build_time_milp(instance, opts, N)
+    accepted: GridPlan | None = None  # the shortest seed the model accepts (after the LP completion)
+    for g in seeds:
+        if g.num_steps > N:
+            if horizon is not None:
+                continue
+            N = g.num_steps  # the shorter seeds were refused: the horizon of the next one
+            notes.append(f"horizon raised to N = {N} steps ({g.source})")
+            tm = build_time_milp(instance, opts, N)
+        if _set_start(tm, g) and _complete_start(tm):
+            accepted = g
+            notes.append(f"warm-started from {g.source} ({g.num_steps} steps)")
+            break
+        notes.append(f"{g.source} does not fit this model as a start; not used")
     build_s = time.perf_counter() - t1
     notes.extend(tm.notes)
     opt = SolverFactory("highs")
@@ -1246,14 +1259,10 @@ def solve_time_milp(
     spent = 0.0
     for rnd in range(sep_rounds + 1):
         nv, nb, nc = _count(tm.model)
-        for start in (g for g in seeds if g.num_steps <= N):  # the shortest seed that the model accepts
-            if _set_start(tm, start) and _complete_start(tm):
-                _push_start(opt, tm)
-                if rnd == 0:
-                    notes.append(f"warm-started from {start.source} ({start.num_steps} steps)")
-                break
-            if rnd == 0:
-                notes.append(f"{start.source} does not fit this model as a start; not used")
+        pushed = False
+        if accepted is not None and (rnd == 0 or (_set_start(tm, accepted) and _complete_start(tm))):
+            _push_start(opt, tm)  # round 0: the values are already the completed start
+            pushed = True
         left = None if time_limit is None else max(time_limit - spent, 0.01)
         ts = time.perf_counter()
         res = opt.solve(tm.model, time_limit=left, rel_gap=0.0 if gap is None else gap,
@@ -1267,6 +1276,12 @@ def solve_time_milp(
         if res.incumbent_objective is not None:
             res.solution_loader.load_vars()
             grid = grid_from_model(tm)
+        elif pushed and rnd == 0 and tc != TerminationCondition.provenInfeasible:
+            # HiGHS stopped (time limit) before it took the start in; the start is a feasible point of the
+            # model all the same (LP-completed), so it stands as the grid model's incumbent
+            grid = replace(accepted, source="time-milp(start)")
+            notes.append(f"HiGHS returned no incumbent ({tc.name}) although given a feasible start; "
+                         f"the start ({accepted.source}) stands as the grid model's incumbent")
         runs.append(MilpRun(
             variant="time-indexed" if rnd == 0 else f"time-indexed+sep{rnd}", status=tc.name,
             objective=res.incumbent_objective, bound=None if bound is None else float(bound),
