@@ -64,6 +64,10 @@ CONFIGS: dict[str, dict] = {
     "plain+hover_conflict": PLAIN | dict(hover_conflict=True),
     "default+hover_conflict": DEFAULT | dict(hover_conflict=True),
     "default+conflicts+hover_conflict": DEFAULT | dict(conflicts=True, hover_conflict=True),
+    "default+hover_conflict+joint_bounds": DEFAULT | dict(hover_conflict=True, joint_bounds=True),
+    "plain+joint_bounds": PLAIN | dict(joint_bounds=True),
+    # the same, HiGHS stopping at a relative gap of 0.4 % of its own (the certified gap is computed as always)
+    "default+hover_conflict@gap0.4": DEFAULT | dict(hover_conflict=True, gap=0.004),
 }
 
 # name -> (K, M, seed)
@@ -79,7 +83,7 @@ def _model_options(inst, mode: str, cfg: dict):
     if mode == "region" and cfg.get("use_tour_bounds", True):
         lb = lower_bound(inst)
         t_low, tours = lb.t_low, tuple(u.tour_lower_bound for u in lb.per_uav)
-    keys = ("flow", "cuts", "symmetry", "big_m", "hover_sync", "segment_cuts", "backhaul", "conflicts", "hover_conflict")
+    keys = ("flow", "cuts", "symmetry", "big_m", "hover_sync", "segment_cuts", "backhaul", "conflicts", "hover_conflict", "joint_bounds")
     return MilpOptions(assignment=mode, stages=max(inst.num_cps, 1), t_low=t_low, tour_bounds=tours,
                        **{k: cfg[k] for k in keys if k in cfg})
 

@@ -471,6 +471,7 @@ def solve_stage_milp(
     backhaul: bool = True,
     conflicts: bool = False,
     hover_conflict: bool = False,
+    joint_bounds: bool = False,
 ) -> SolveResult:
     """The certified sandwich of the stage model (module docstring).
 
@@ -534,7 +535,7 @@ def solve_stage_milp(
                        motion_only=motion_only, cuts=cuts, symmetry=symmetry,
                        t_low=t_low if use_tour_bounds else None, tour_bounds=tour_bounds if use_tour_bounds else None,
                        big_m=big_m, hover_sync=hover_sync, segment_cuts=segment_cuts, backhaul=backhaul,
-                       conflicts=conflicts, hover_conflict=hover_conflict)
+                       conflicts=conflicts, hover_conflict=hover_conflict, joint_bounds=joint_bounds)
     runs: list[MilpRun] = []
     start = (warm_start if warm_start is not None else heur_plans.get("pmtp")) if use_warm_start else None
     for variant in variants:
@@ -576,7 +577,7 @@ def solve_stage_milp(
                 symmetry=symmetry, refine=refine, warm_start=start.method if start is not None else None,
                 oa_rounds=oa_rounds, big_m=big_m, hover_sync=hover_sync, segment_cuts=segment_cuts,
                 use_tour_bounds=use_tour_bounds, highs_options=dict(highs_options or {}), backhaul=backhaul,
-                conflicts=conflicts, hover_conflict=hover_conflict)
+                conflicts=conflicts, hover_conflict=hover_conflict, joint_bounds=joint_bounds)
     return SolveResult(
         status=status, lower_bound=lower, upper_bound=upper, gap=gap_v, t_low=t_low, plan=best.plan,
         plan_source=best.source, runs=tuple(runs), candidates=tuple(candidates),

@@ -107,6 +107,9 @@ class MilpOptions:
     hover_conflict
         Add :func:`hover_conflict_cut` (the least total hover of any grouping of
         the CPs into stages that the backhaul allows).
+    joint_bounds
+        Joint mode: add :func:`joint_partition_cuts` (eq. 28 and the tour cut
+        for the best assignment, by enumeration; ``K <= 13``).
     """
 
     variant: str = "lower"
@@ -126,6 +129,7 @@ class MilpOptions:
     backhaul: bool = True
     conflicts: bool = False
     hover_conflict: bool = False
+    joint_bounds: bool = False
 
     def __post_init__(self) -> None:
         choices = {"variant": ("lower", "upper"), "assignment": ("region", "joint"), "flow": ("single", "multi"),
@@ -783,6 +787,88 @@ def hover_conflict_cut(sm: StageModel) -> None:
     m_.cut_hover_conflict = pyo.Constraint(expr=sum(m_.tau[s] for s in m_.S) >= h)
 
 
+def subset_tours(xy: np.ndarray) -> np.ndarray:
+    """The shortest closed tour through every subset of the points (bit mask), by Held-Karp.
+
+    ``out[mask]`` is exact (dynamic programming over subsets, start at the lowest
+    member); 0 for one point or none. ``O(2^K K^2)``.
+    """
+    K = len(xy)
+    D = np.hypot(xy[:, None, 0] - xy[None, :, 0], xy[:, None, 1] - xy[None, :, 1])
+    N = 1 << K
+    dp = np.full((N, K), np.inf)
+    out = np.zeros(N)
+    for k in range(K):
+        dp[1 << k, k] = 0.0
+    for mask in range(1, N):
+        low = (mask & -mask).bit_length() - 1
+        if mask == 1 << low:
+            continue
+        members = [j for j in range(K) if mask >> j & 1]
+        for j in members:
+            if j == low:
+                continue
+            prev = mask ^ (1 << j)
+            dp[mask, j] = min(dp[prev, i] + D[i, j] for i in members if prev >> i & 1)
+        out[mask] = min(dp[mask, j] + D[j, low] for j in members if j != low)
+    return out
+
+
+def joint_partition_bounds(instance: Instance) -> tuple[float, float] | None:
+    r"""``(T_part, F_part)``: lower bounds on ``T`` and on total flight of any joint plan.
+
+    A joint plan assigns every CP to the UAV that serves it; for that assignment,
+    eq. (28)'s argument holds (each UAV's closed path visits its CPs and is
+    flown within :math:`\sum_s f_s`; it hovers at each within :math:`\sum_s \tau_s`),
+    so :math:`T \ge \max_m (TSP(G_m)/v_{max} + H(G_m))` and
+    :math:`\sum_s f_s \ge \max_m TSP(G_m)/v_{max}`. Minimising each over every
+    assignment (enumerated: :math:`M^{K-1}`, UAV 0 holding CP 0 by relabelling)
+    bounds every joint plan. Tours are exact (:func:`subset_tours`). ``None``
+    beyond ``K = 13`` (too many assignments).
+    """
+    import itertools
+
+    K, M = instance.num_cps, instance.num_uavs
+    if K == 0:
+        return 0.0, 0.0
+    if K > 13:
+        return None
+    tour = subset_tours(np.asarray(instance.cp_xy, float)) / instance.v_max
+    hov = np.asarray(instance.hover, float)
+    H = np.zeros(1 << K)
+    for mask in range(1, 1 << K):
+        low = (mask & -mask).bit_length() - 1
+        H[mask] = H[mask ^ (1 << low)] + hov[low]
+    bt = bf = math.inf
+    for lab in itertools.product(range(M), repeat=K - 1):
+        masks = [0] * M
+        masks[0] = 1
+        for k, m in enumerate(lab, start=1):
+            masks[m] |= 1 << k
+        bt = min(bt, max(tour[x] + H[x] for x in masks))
+        bf = min(bf, max(tour[x] for x in masks))
+    return float(bt), float(bf)
+
+
+def joint_partition_cuts(sm: StageModel) -> None:
+    r"""Joint mode: :math:`T \ge T_{part}` and :math:`\sum_s f_s \ge F_{part}` (:func:`joint_partition_bounds`).
+
+    Both hold for every plan of the exact model (the tours are Euclidean), so
+    adding them keeps the lower variant a relaxation of it.
+    """
+    m_ = sm.model
+    if sm.options.assignment != "joint":
+        return
+    b = joint_partition_bounds(sm.instance)
+    if b is None:
+        sm.notes.append("joint partition bounds skipped: K > 13")
+        return
+    sm.notes.append(f"joint partition bounds T >= {b[0]:.3f}, flight >= {b[1]:.3f} s")
+    total_f = sum(m_.f[s] for s in m_.S)
+    m_.cut_joint_t = pyo.Constraint(expr=sum(m_.tau[s] for s in m_.S) + total_f >= b[0])
+    m_.cut_joint_f = pyo.Constraint(expr=total_f >= b[1])
+
+
 def build_stage_milp(instance: Instance, options: MilpOptions = MilpOptions()) -> StageModel:
     """Build the stage MILP of P2 for ``instance``."""
     K, M = instance.num_cps, instance.num_uavs
@@ -831,6 +917,8 @@ def build_stage_milp(instance: Instance, options: MilpOptions = MilpOptions()) -
         relay_conflict_cuts(sm)
     if options.hover_conflict:
         hover_conflict_cut(sm)
+    if options.joint_bounds:
+        joint_partition_cuts(sm)
     m_ = sm.model
     m_.T = pyo.Objective(expr=sum(m_.tau[s] for s in m_.S) + sum(m_.f[s] for s in m_.S), sense=pyo.minimize)
     return sm

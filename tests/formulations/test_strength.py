@@ -17,15 +17,15 @@ import numpy as np
 import pytest
 
 from formulations.solve import lp_relaxation_bound, solve_milp, solve_stage_milp
-from formulations.stage_milp import (MilpOptions, hover_conflict_bound, hover_sync_groups, relay_cannot_join,
-                                     stage_groups)
+from formulations.stage_milp import (MilpOptions, hover_conflict_bound, hover_sync_groups, joint_partition_bounds,
+                                     relay_cannot_join, stage_groups)
 from heuristics.bound import lower_bound
 from seamless.generate import generate_instance
 
 CASES = [((4, 2, 0), "region"), ((4, 2, 7), "region"), ((3, 2, 1), "joint")]
 PLAIN = dict(flow="single", cuts=False, symmetry=False, big_m="naive")
 SAME = [dict(flow="multi"), dict(big_m="tight"), dict(symmetry=True), dict(hover_sync=True)]
-TIGHTER = [dict(conflicts=True, hover_conflict=True), dict(flow="multi", big_m="tight", cuts=True, symmetry=True,
+TIGHTER = [dict(conflicts=True, hover_conflict=True, joint_bounds=True), dict(flow="multi", big_m="tight", cuts=True, symmetry=True,
                                                         hover_sync=True, segment_cuts=100)]
 
 
@@ -79,6 +79,10 @@ def test_strengthenings_keep_the_optimum(case, solved):
     assert all(tuple(sorted(k for _, k in st.serve)) in groups for st in plan.stages if st.serve)
     assert sum(plan.hovers(inst)) >= hover_conflict_bound(inst, mode) - 1e-6
     assert hover_conflict_bound(inst, mode) >= hover_sync_groups(inst, mode) - 1e-9
+    t_part, f_part = joint_partition_bounds(inst)
+    assert t_part <= cert.upper_bound + 1e-6 and f_part <= sum(plan.flights(inst)) + 1e-6
+    if mode == "region":  # the owners' assignment is one of those enumerated
+        assert t_part <= lower_bound(inst).t_low + 1e-6
 
 
 def test_plain_options_through_the_sandwich():
