@@ -265,7 +265,10 @@ def main(argv: list[str] | None = None) -> None:
                     continue
                 row, res = run_one(inst, dt, args.time_limit, args.threads, out, warm)
                 warm = res.grid if res.grid is not None else warm
-                pd.DataFrame([row]).to_csv(csv, mode="a", header=not csv.exists(), index=False)
+                new = pd.DataFrame([row])
+                if csv.exists():  # rewrite whole, so that a row with new columns never breaks the file
+                    new = pd.concat([pd.read_csv(csv), new], ignore_index=True)
+                new.to_csv(csv, index=False)
                 print(f"{name} dt={dt:g}: grid {row['grid_T']}, retimed {row['refined_T']}, "
                       f"P2 {ref.get(name, {}).get('p2')}, MILP {row['milp_status']} {row['milp_wall_s']:.1f} s",
                       flush=True)

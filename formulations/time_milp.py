@@ -781,7 +781,7 @@ def _set_start(tm: TimeModel, g: GridPlan) -> bool:
                 if (m, k) not in m_.Y:
                     return False
                 m_.x[m, k, n].set_value(1.0)
-        tree = set(trees[n] if n < L else trees[0])
+        tree = {tuple(sorted(e)) for e in (trees[n] if n < L else trees[0])}  # BFS trees list (parent, child)
         for e in tm.edges:
             m_.a[e, n].set_value(1.0 if e in tree else 0.0)
         adj: dict[int, list[int]] = {}
@@ -1176,8 +1176,10 @@ def solve_time_milp(
 ) -> TimeSolveResult:
     """Solve the time-indexed MILP of P1 and return the verified result (module docstring).
 
-    ``time_limit`` bounds the HiGHS time of all separation rounds together; a
-    solve stopped by it returns its incumbent and dual bound (``runs``).
+    ``time_limit`` bounds the HiGHS time of the first solve and the separation
+    rounds together, except that the first separation round always runs, with
+    at least a quarter of it (so at most 1.25 ``time_limit`` in all); a solve
+    stopped by it returns its incumbent and dual bound (``runs``).
     ``warm_start`` is an extra stage plan tried for the horizon and the first
     incumbent; ``warm_grid`` a grid plan of a coarser grid whose step is a
     multiple of ``dt`` (:func:`subdivide`), for the same. Candidates offered for ``upper_bound``: the MILP's grid plan,
@@ -1263,7 +1265,8 @@ def solve_time_milp(
         if accepted is not None and (rnd == 0 or (_set_start(tm, accepted) and _complete_start(tm))):
             _push_start(opt, tm)  # round 0: the values are already the completed start
             pushed = True
-        left = None if time_limit is None else max(time_limit - spent, 0.01)
+        # the time limit bounds all rounds together, but a separation round always gets a quarter of it
+        left = None if time_limit is None else max(time_limit - spent, 0.25 * time_limit if rnd else 0.01)
         ts = time.perf_counter()
         res = opt.solve(tm.model, time_limit=left, rel_gap=0.0 if gap is None else gap,
                         abs_gap=1e-9 if gap is None else None, threads=threads, load_solutions=False,
@@ -1293,7 +1296,7 @@ def solve_time_milp(
         if grid is None:
             break
         breaks = _separation_breaks(instance, grid)
-        if not breaks or rnd == sep_rounds or (time_limit is not None and spent >= time_limit):
+        if not breaks or rnd == sep_rounds or (rnd >= 1 and time_limit is not None and spent >= time_limit):
             if breaks:
                 notes.append(f"d_safe still broken along {len(breaks)} (pair, step) after {rnd} separation rounds")
             break
