@@ -46,7 +46,20 @@ def _environment() -> dict[str, str]:
 
     env = environment()
     env.pop("timestamp_utc", None)
-    return {f"env_{k}": v for k, v in env.items()} | {"env_host": socket.gethostname()}
+    return {f"env_{k}": v for k, v in env.items()} | {"env_host": socket.gethostname(), "env_commit": _commit()}
+
+
+def _commit() -> str:
+    """The git commit of the code that ran (``+dirty`` with uncommitted changes), or ``unknown``."""
+    here = Path(__file__).resolve().parent
+    try:
+        head = subprocess.run(["git", "rev-parse", "--short=12", "HEAD"], cwd=here, capture_output=True, text=True,
+                              timeout=10).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=here,
+                               capture_output=True, text=True, timeout=10).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    return (head + ("+dirty" if dirty else "")) if head else "unknown"
 
 
 def _base_row(task: Mapping[str, Any]) -> dict[str, Any]:
