@@ -158,24 +158,28 @@ def table(df: pd.DataFrame) -> str:
 
 
 def largest_certified(df: pd.DataFrame, limit: float = 600, gap: float = 0.005) -> str:
-    lines = ["| mode | M | largest K certified (gap <= 0.5 %) within the limit | by config |", "| --- | --- | --- | --- |"]
+    """Per mode and M: every instance run, whether some configuration certified it (gap <= 0.5 %)
+    within ``limit`` s, the largest K with some seed certified and the largest with every seed run
+    certified."""
+    lines = ["| mode | M | certified (by config, time) | not certified (best cert. gap) | largest K, some seed | "
+             "largest K, every seed run |", "| --- | --- | --- | --- | --- | --- |"]
     d = df[df.time_limit_s <= limit]
     for (mode, M), g in d.groupby(["mode", "M"]):
-        ok = g[g.cert_gap <= gap]
-        if ok.empty:
-            lines.append(f"| {mode} | {M} | none of K = {sorted(set(g.K))} | |")
-            continue
-        # a K counts as certified when every seed run at that K is certified by one configuration
-        best = None
-        for K, gk in ok.groupby("K"):
-            seeds_all = set(g[g.K == K].seed)
-            for cfg, gc in gk.groupby("config"):
-                if set(gc.seed) == seeds_all and (best is None or K > best[0]):
-                    best = (K, cfg, sorted(seeds_all))
-        if best is None:
-            lines.append(f"| {mode} | {M} | no K with every seed certified | |")
-        else:
-            lines.append(f"| {mode} | {M} | {best[0]} (seeds {best[2]}) | {best[1]} |")
+        ok, bad, cert_by_k, runs_by_k = [], [], {}, {}
+        for inst, gi in g.groupby("instance"):
+            K = int(gi.K.iloc[0])
+            runs_by_k.setdefault(K, set()).add(inst)
+            good = gi[gi.cert_gap <= gap]
+            if len(good):
+                r = good.sort_values("milp_wall_s").iloc[0]
+                ok.append(f"{inst} ({r.config}, {r.milp_wall_s:.0f} s)")
+                cert_by_k.setdefault(K, set()).add(inst)
+            else:
+                bad.append(f"{inst} ({_pct(gi.cert_gap.min())} %)")
+        some = max(cert_by_k, default=None)
+        every = max((K for K in cert_by_k if cert_by_k[K] == runs_by_k[K]), default=None)
+        lines.append(f"| {mode} | {M} | {'; '.join(ok) or 'none'} | {'; '.join(bad) or 'none'} | "
+                     f"{some if some is not None else 'none'} | {every if every is not None else 'none'} |")
     return "\n".join(lines)
 
 
