@@ -1271,9 +1271,21 @@ def solve_time_milp(
         res = opt.solve(tm.model, time_limit=left, rel_gap=0.0 if gap is None else gap,
                         abs_gap=1e-9 if gap is None else None, threads=threads, load_solutions=False,
                         raise_exception_on_nonoptimal_result=False)
+        tc = res.termination_condition
+        if tc in (TerminationCondition.unknown, TerminationCondition.error) and res.incumbent_objective is None:
+            # seen once in the full test suite (HiGHS returned at once with no status, likely an interrupt flag
+            # left by another test's solver): try once more with a fresh HiGHS instance
+            notes.append(f"HiGHS ended with {tc.name} and no incumbent; solved again with a fresh instance")
+            opt = SolverFactory("highs")
+            if pushed and _set_start(tm, accepted) and _complete_start(tm):
+                _push_start(opt, tm)
+            left = None if time_limit is None else max(time_limit - (time.perf_counter() - ts) - spent, 0.01)
+            res = opt.solve(tm.model, time_limit=left, rel_gap=0.0 if gap is None else gap,
+                            abs_gap=1e-9 if gap is None else None, threads=threads, load_solutions=False,
+                            raise_exception_on_nonoptimal_result=False)
+            tc = res.termination_condition
         wall = time.perf_counter() - ts
         spent += wall
-        tc = res.termination_condition
         bound = math.inf if tc == TerminationCondition.provenInfeasible else res.objective_bound
         grid = None
         if res.incumbent_objective is not None:
