@@ -44,8 +44,11 @@ from seamless.plan import Stage, StagePlan
 from seamless.verify import verify
 
 OPTIMAL_GAP = 1e-5  # a certified gap this small (solver tolerances) is reported as "optimal"
+from seamless.highs import highs_threads  # noqa: E402  (re-exported: formulations use it from here)
 
-__all__ = ["OPTIMAL_GAP", "MilpRun", "Candidate", "SolveResult", "lp_relaxation_bound", "solve_milp", "solve_stage_milp",
+
+
+__all__ = ["OPTIMAL_GAP", "highs_threads", "MilpRun", "Candidate", "SolveResult", "lp_relaxation_bound", "solve_milp", "solve_stage_milp",
            "stage_plan_from_model"]
 
 
@@ -342,7 +345,7 @@ def solve_milp(instance: Instance, options: MilpOptions, *, time_limit: float | 
             time_limit=left,
             rel_gap=0.0 if gap is None else gap,
             abs_gap=1e-9 if gap is None else None,
-            threads=threads,
+            threads=highs_threads(threads),
             load_solutions=False,
             raise_exception_on_nonoptimal_result=False,
             **({"solver_options": dict(highs_options)} if highs_options else {}),
@@ -393,7 +396,7 @@ def lp_relaxation_bound(instance: Instance, options: MilpOptions, *, threads: in
     sm = build_stage_milp(instance, options)
     pyo.TransformationFactory("core.relax_integer_vars").apply_to(sm.model)
     opt = SolverFactory("highs")
-    res = opt.solve(sm.model, time_limit=time_limit, threads=threads, load_solutions=False,
+    res = opt.solve(sm.model, time_limit=time_limit, threads=highs_threads(threads), load_solutions=False,
                     raise_exception_on_nonoptimal_result=False)
     if res.termination_condition != TerminationCondition.convergenceCriteriaSatisfied:
         return None

@@ -113,7 +113,7 @@ import pyomo.environ as pyo
 from pyomo.contrib.solver.common.factory import SolverFactory
 from pyomo.contrib.solver.common.results import TerminationCondition
 
-from formulations.solve import OPTIMAL_GAP, Candidate, MilpRun, SolveResult
+from formulations.solve import OPTIMAL_GAP, Candidate, MilpRun, SolveResult, highs_threads
 from formulations.stage_milp import position_box
 from heuristics.base import PlanningError
 from seamless.errors import InputError
@@ -851,7 +851,7 @@ def _complete_start(tm: TimeModel, time_limit: float = 30.0) -> bool:
     try:
         lp = SolverFactory("highs")
         res = lp.solve(m_, time_limit=time_limit, load_solutions=False, raise_exception_on_nonoptimal_result=False,
-                       threads=1)
+                       threads=highs_threads(1))
         ok = res.termination_condition == TerminationCondition.convergenceCriteriaSatisfied
         if ok:
             res.solution_loader.load_vars()
@@ -1269,7 +1269,7 @@ def solve_time_milp(
         left = None if time_limit is None else max(time_limit - spent, 0.25 * time_limit if rnd else 0.01)
         ts = time.perf_counter()
         res = opt.solve(tm.model, time_limit=left, rel_gap=0.0 if gap is None else gap,
-                        abs_gap=1e-9 if gap is None else None, threads=threads, load_solutions=False,
+                        abs_gap=1e-9 if gap is None else None, threads=highs_threads(threads), load_solutions=False,
                         raise_exception_on_nonoptimal_result=False)
         tc = res.termination_condition
         if tc in (TerminationCondition.unknown, TerminationCondition.error) and res.incumbent_objective is None:
@@ -1281,7 +1281,7 @@ def solve_time_milp(
                 _push_start(opt, tm)
             left = None if time_limit is None else max(time_limit - (time.perf_counter() - ts) - spent, 0.01)
             res = opt.solve(tm.model, time_limit=left, rel_gap=0.0 if gap is None else gap,
-                            abs_gap=1e-9 if gap is None else None, threads=threads, load_solutions=False,
+                            abs_gap=1e-9 if gap is None else None, threads=highs_threads(threads), load_solutions=False,
                             raise_exception_on_nonoptimal_result=False)
             tc = res.termination_condition
         wall = time.perf_counter() - ts

@@ -732,6 +732,9 @@ def _new_highs() -> highspy.Highs:
     """A silent ``highspy.Highs``; the once-per-process banner is kept off stdout."""
     import highspy
 
+    from seamless.highs import highs_threads
+
+    highs_threads(None)  # HiGHS's default thread count (reset if a formulation asked for another)
     global _BANNER_DONE
     if _BANNER_DONE:
         h = highspy.Highs()
