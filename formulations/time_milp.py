@@ -1273,8 +1273,8 @@ def solve_time_milp(
                         raise_exception_on_nonoptimal_result=False)
         tc = res.termination_condition
         if tc in (TerminationCondition.unknown, TerminationCondition.error) and res.incumbent_objective is None:
-            # seen once in the full test suite (HiGHS returned at once with no status, likely an interrupt flag
-            # left by another test's solver): try once more with a fresh HiGHS instance
+            # a fallback: HiGHS ends at once with no status when its global scheduler was started with another
+            # thread count (seamless.highs.highs_threads now resets it); try once more with a fresh instance
             notes.append(f"HiGHS ended with {tc.name} and no incumbent; solved again with a fresh instance")
             opt = SolverFactory("highs")
             if pushed and _set_start(tm, accepted) and _complete_start(tm):
