@@ -37,8 +37,9 @@ from pathlib import Path
 import pandas as pd
 
 PLAIN = dict(flow="single", cuts=False, symmetry=False, oa_rounds=0, big_m="naive", use_warm_start=False,
-             use_tour_bounds=False)
-DEFAULT: dict = {}  # solve_stage_milp's defaults
+             use_tour_bounds=False, hover_conflict=False)
+#: solve_stage_milp's defaults when this benchmark was run; hover_conflict became a default after it
+DEFAULT: dict = dict(hover_conflict=False)
 
 CONFIGS: dict[str, dict] = {
     "plain": PLAIN,

@@ -25,6 +25,10 @@ def _add_solve(p: argparse.ArgumentParser) -> None:
                    help="model d_safe at stage positions (default off)")
     p.add_argument("--motion-only", action=argparse.BooleanOptionalAction, default=True,
                    help="allow stages that serve nothing (off: exactly eq. 24)")
+    p.add_argument("--hover-conflict", action=argparse.BooleanOptionalAction, default=True,
+                   help="stage MILP: the hover bound over stage groups the backhaul allows (default on)")
+    p.add_argument("--joint-bounds", action=argparse.BooleanOptionalAction, default=False,
+                   help="stage MILP, joint mode: eq. (28) and the tour cut for the best assignment (K <= 13)")
     p.add_argument("--refine", action=argparse.BooleanOptionalAction, default=True,
                    help="refine every structure with exact norms (Ipopt)")
     p.add_argument("--warm-start", type=Path, help="stage plan to seed the lower variant (default: PMTP's)")
@@ -50,7 +54,8 @@ def _run_solve(args: argparse.Namespace) -> int:
     if args.formulation == "stage-milp":
         from formulations.solve import solve_stage_milp
 
-        res = solve_stage_milp(inst, flow=args.flow, refine=args.refine, warm_start=warm, **common)
+        res = solve_stage_milp(inst, flow=args.flow, refine=args.refine, warm_start=warm,
+                               hover_conflict=args.hover_conflict, joint_bounds=args.joint_bounds, **common)
     elif args.formulation == "time-milp":
         from formulations.time_milp import solve_time_milp
 

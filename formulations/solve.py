@@ -473,7 +473,7 @@ def solve_stage_milp(
     highs_options: Mapping[str, Any] | None = None,
     backhaul: bool = True,
     conflicts: bool = False,
-    hover_conflict: bool = False,
+    hover_conflict: bool = True,
     joint_bounds: bool = False,
 ) -> SolveResult:
     """The certified sandwich of the stage model (module docstring).

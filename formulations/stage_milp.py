@@ -128,7 +128,7 @@ class MilpOptions:
     segment_cuts: int = 0
     backhaul: bool = True
     conflicts: bool = False
-    hover_conflict: bool = False
+    hover_conflict: bool = True
     joint_bounds: bool = False
 
     def __post_init__(self) -> None:
