@@ -40,7 +40,7 @@ from formulations.stage_milp import MilpOptions, StageModel, build_stage_milp
 from heuristics.base import PlanningError
 from seamless.errors import InputError
 from seamless.instance import Instance
-from seamless.plan import Stage, StagePlan
+from seamless.plan import Stage, StagePlan, tree_paths
 from seamless.verify import verify
 
 OPTIMAL_GAP = 1e-5  # a certified gap this small (solver tolerances) is reported as "optimal"
@@ -213,32 +213,18 @@ def _warm_start(opt, sm: StageModel, plan: StagePlan) -> bool:
         edges = {tuple(sorted(e)) for e in st.tree}
         for e in m_.E:
             m_.a[e, s].set_value(1.0 if e in edges else 0.0)
-        # route the flows along the tree
-        children: dict[int, list[int]] = {}
-        for i, j in edges:
-            children.setdefault(i, []).append(j)
-            children.setdefault(j, []).append(i)
-        parent = {0: None}
-        order = [0]
-        for n in order:
-            for c in children.get(n, []):
-                if c not in parent:
-                    parent[c] = n
-                    order.append(c)
-        if len(parent) != M + 1:
+        paths = tree_paths(edges, M)  # route the flows along the tree
+        if paths is None:
             return False
         if not hasattr(m_, "g"):  # backhaul dropped
             m_.used[s].set_value(1.0 if s < len(plan.stages) else 0.0)
             continue
-        for o in range(M):
-            node = o + 1
-            while parent[node] is not None:
-                p = parent[node]
+        for o, path in enumerate(paths):
+            for p, node in path:
                 if sm.options.flow == "multi":
                     m_.g[o, p, node, s].set_value(1.0)
                 else:
                     m_.g[p, node, s].set_value(pyo.value(m_.g[p, node, s]) + 1.0)
-                node = p
         m_.used[s].set_value(1.0 if s < len(plan.stages) else 0.0)
     for v, x in fixed.values():  # fixed variables keep their values (naive big-M fixes w; no backhaul fixes a)
         v.set_value(x, skip_validation=True)

@@ -118,7 +118,7 @@ from formulations.stage_milp import position_box
 from heuristics.base import PlanningError
 from seamless.errors import InputError
 from seamless.instance import Instance
-from seamless.plan import Collection, Plan, StagePlan, Trajectory
+from seamless.plan import Collection, Plan, StagePlan, Trajectory, tree_paths
 from seamless.verify import DIST_TOL, verify
 
 __all__ = [
@@ -784,25 +784,12 @@ def _set_start(tm: TimeModel, g: GridPlan) -> bool:
         tree = {tuple(sorted(e)) for e in (trees[n] if n < L else trees[0])}  # BFS trees list (parent, child)
         for e in tm.edges:
             m_.a[e, n].set_value(1.0 if e in tree else 0.0)
-        adj: dict[int, list[int]] = {}
-        for i, j in tree:
-            adj.setdefault(i, []).append(j)
-            adj.setdefault(j, []).append(i)
-        parent = {0: None}
-        order_ = [0]
-        for v in order_:
-            for w in adj.get(v, []):
-                if w not in parent:
-                    parent[w] = v
-                    order_.append(w)
-        if len(parent) != M + 1:
+        paths = tree_paths(tree, M)
+        if paths is None:
             return False
-        for o in range(1, M + 1):
-            v = o
-            while parent[v] is not None:
-                p = parent[v]
+        for path in paths:
+            for p, v in path:
                 m_.g[p, v, n].set_value(pyo.value(m_.g[p, v, n]) + 1.0)
-                v = p
     for e in tm.edges:
         for t in range(N + 1):
             on = (t < N and pyo.value(m_.a[e, t]) > 0.5) or (t > 0 and pyo.value(m_.a[e, t - 1]) > 0.5)

@@ -27,6 +27,7 @@ from seamless.instance import Instance
 from seamless.jsonio import integer, mapping, number, point, read_json, write_json
 
 __all__ = [
+    "tree_paths",
     "Trajectory",
     "Collection",
     "Plan",
@@ -433,3 +434,33 @@ def load_plan(path: str | Path, instance: Instance) -> Plan | StagePlan:
 def save_plan(plan: Plan | StagePlan, path: str | Path) -> None:
     """Write a plan or stage plan file."""
     write_json(plan.to_dict(), path)
+
+
+def tree_paths(edges, num_uavs: int) -> list[list[tuple[int, int]]] | None:
+    """Every UAV's path to the BS in a backhaul tree, or ``None`` if the tree does not span.
+
+    Nodes are the BS (``0``) and the UAVs ``1..M`` (MODEL.md section 6); ``edges``
+    are unordered pairs. ``out[o]`` lists the edges ``(parent, child)`` from UAV
+    ``o + 1`` up to the BS, so a flow from the BS to every UAV runs along them.
+    """
+    adj: dict[int, list[int]] = {}
+    for i, j in edges:
+        adj.setdefault(i, []).append(j)
+        adj.setdefault(j, []).append(i)
+    parent: dict[int, int | None] = {0: None}
+    order = [0]
+    for v in order:
+        for w in adj.get(v, []):
+            if w not in parent:
+                parent[w] = v
+                order.append(w)
+    if len(parent) != num_uavs + 1 or any(v not in parent for v in range(num_uavs + 1)):
+        return None
+    out = []
+    for o in range(1, num_uavs + 1):
+        path, v = [], o
+        while parent[v] is not None:
+            path.append((parent[v], v))
+            v = parent[v]
+        out.append(path)
+    return out

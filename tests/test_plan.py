@@ -95,3 +95,11 @@ def test_unreadable_stage_plans_and_files(tmp_path):
     p.write_text("[1, 2")
     with pytest.raises(UnreadableInput, match="malformed JSON"):
         load_plan(p, INSTANCE)
+
+
+def test_tree_paths():
+    from seamless.plan import tree_paths
+
+    # BS 0 - UAV 2 - UAV 1, and UAV 3 straight to the BS
+    assert tree_paths([(1, 2), (0, 2), (3, 0)], 3) == [[(2, 1), (0, 2)], [(0, 2)], [(0, 3)]]
+    assert tree_paths([(1, 2)], 2) is None  # the BS is cut off

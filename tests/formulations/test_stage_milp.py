@@ -124,3 +124,12 @@ def test_refinement_never_loses():
     raw = solve_stage_milp(inst, time_limit=30, refine=False)
     ref = solve_stage_milp(inst, time_limit=30, refine=True)
     assert ref.upper_bound <= raw.upper_bound + 1e-9
+
+
+@pytest.mark.parametrize("flow", ["single", "multi"])
+def test_pmtp_warm_start_is_taken(flow):
+    from formulations.solve import solve_stage_milp
+    from seamless.generate import generate_instance
+
+    res = solve_stage_milp(generate_instance(5, 2, 1), time_limit=20, flow=flow, refine=False)
+    assert any("warm-started from pmtp" in n for n in res.notes), res.notes
