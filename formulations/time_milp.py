@@ -113,7 +113,7 @@ import pyomo.environ as pyo
 from pyomo.contrib.solver.common.factory import SolverFactory
 from pyomo.contrib.solver.common.results import TerminationCondition
 
-from formulations.solve import OPTIMAL_GAP, Candidate, MilpRun, SolveResult, highs_threads
+from formulations.solve import OPTIMAL_GAP, Candidate, MilpRun, SolveResult, _tree_from, highs_threads
 from formulations.stage_milp import position_box
 from heuristics.base import PlanningError
 from seamless.errors import InputError
@@ -696,21 +696,6 @@ def build_time_milp(instance: Instance, options: TimeMilpOptions, num_steps: int
 
 
 # -- warm start and read-back -----------------------------------------------------------
-def _tree_from(active: list[tuple[int, int]], M: int) -> tuple[tuple[int, int], ...] | None:
-    adj: dict[int, list[int]] = {}
-    for i, j in active:
-        adj.setdefault(i, []).append(j)
-        adj.setdefault(j, []).append(i)
-    seen, order, tree = {0}, [0], []
-    for v in order:
-        for w in sorted(adj.get(v, [])):
-            if w not in seen:
-                seen.add(w)
-                order.append(w)
-                tree.append((v, w))
-    return tuple(tree) if len(seen) == M + 1 else None
-
-
 def grid_from_model(tm: TimeModel) -> GridPlan | None:
     """The loaded solution, truncated at the end of the mission; collectors snapped onto their CPs."""
     m_, inst, N = tm.model, tm.instance, tm.num_steps
