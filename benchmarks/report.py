@@ -440,8 +440,8 @@ def write_report(out: str | Path, df: pd.DataFrame | None = None, *, name: str =
     agg = agg.merge(pi.groupby("label", sort=False)["primal_integral_s"].median().reset_index(), on="label")
     lines += [f"## Time to target ({100 * target:g} % of the best plan) and primal integral", "",
               "From the incumbents each task reported as it ran: heuristics report their plan once, at the end; "
-              "the stage MILP reports PMTP's plan before the solve and its best plan after it (HiGHS's own "
-              "incumbents during the search are not recorded), so its curve is coarse.", ""]
+              "the stage MILP reports the heuristics' plans before its solves and its best plan after each "
+              "variant (HiGHS's own incumbents during the search are not recorded), so its curve is coarse.", ""]
     lines += _md(agg, [("label", "method", None, False), ("reached", "reached", None, False),
                        ("tasks", "tasks", None, False), ("median_s", "median time to target (s)", 3, False),
                        ("primal_integral_s", "median primal integral (s)", 3, False)])

@@ -29,7 +29,7 @@ import math
 import time
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field, replace
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 import pyomo.environ as pyo
@@ -175,13 +175,7 @@ def stage_plan_from_model(sm: StageModel, method: str) -> StagePlan | None:
 
 
 def _warm_start(opt, sm: StageModel, plan: StagePlan) -> bool:
-    """Give HiGHS the plan as a MIP start; ``False`` if it does not fit the model.
-
-    Uses the persistent interface's column map (``_pyomo_var_to_solver_var_map``)
-    to hand a full primal vector to ``Highs.setSolution``.
-    """
-    import highspy
-
+    """Give HiGHS the plan as a MIP start (:func:`push_mip_start`); ``False`` if it does not fit the model."""
     m_, inst, S = sm.model, sm.instance, sm.num_stages
     if len(plan.stages) > S:
         return False
@@ -228,10 +222,22 @@ def _warm_start(opt, sm: StageModel, plan: StagePlan) -> bool:
         m_.used[s].set_value(1.0 if s < len(plan.stages) else 0.0)
     for v, x in fixed.values():  # fixed variables keep their values (naive big-M fixes w; no backhaul fixes a)
         v.set_value(x, skip_validation=True)
-    opt.set_instance(m_)
+    push_mip_start(opt, m_)
+    return True
+
+
+def push_mip_start(opt, model: pyo.ConcreteModel) -> None:
+    """Hand the model's current variable values (``None`` as 0) to HiGHS as a MIP start.
+
+    Uses the persistent interface's column map (``_pyomo_var_to_solver_var_map``)
+    to pass a full primal vector to ``Highs.setSolution``.
+    """
+    import highspy
+
+    opt.set_instance(model)
     vmap = opt._pyomo_var_to_solver_var_map
     col = [0.0] * len(vmap)
-    for v in m_.component_data_objects(pyo.Var):
+    for v in model.component_data_objects(pyo.Var):
         idx = vmap.get(id(v))
         if idx is not None:
             col[idx] = float(v.value if v.value is not None else 0.0)
@@ -239,7 +245,6 @@ def _warm_start(opt, sm: StageModel, plan: StagePlan) -> bool:
     sol.col_value = col
     sol.value_valid = True
     opt._solver_model.setSolution(sol)
-    return True
 
 
 def _tangent_cuts(sm: StageModel, tol: float = 1e-6) -> int:
@@ -461,6 +466,7 @@ def solve_stage_milp(
     conflicts: bool = False,
     hover_conflict: bool = True,
     joint_bounds: bool = False,
+    progress: Callable[..., None] | None = None,
 ) -> SolveResult:
     """The certified sandwich of the stage model (module docstring).
 
@@ -475,6 +481,9 @@ def solve_stage_milp(
     bound; its plans are not, and fail verification if offered). The plain big-M model of the
     formulation-strength benchmark is ``flow="single", cuts=False,
     symmetry=False, oa_rounds=0, big_m="naive", use_warm_start=False``.
+    ``progress(incumbent=..., bound=..., note=...)``, if given, hears the best
+    verified plan and the certified lower bound as each becomes known (``T_low``,
+    each heuristic, each variant), so a caller that is stopped still has them.
     """
     from heuristics.base import run_method
     from heuristics.bound import lower_bound as t_low_bound
@@ -492,11 +501,16 @@ def solve_stage_milp(
     best = BestPlan(instance, candidates)
     offer = best.offer
 
+    def tell(note: str, bound: float | None = None) -> None:
+        if progress is not None:
+            progress(incumbent=best.T if best.plan is not None else None, bound=bound, note=note)
+
     t_low = None
     tour_bounds = None
     if assignment == "region":
         lb = t_low_bound(instance)
         t_low, tour_bounds = lb.t_low, tuple(u.tour_lower_bound for u in lb.per_uav)
+        tell("T_low", t_low if lb.certified else None)
     heur_plans: dict[str, StagePlan] = {}
     for name in heuristics:
         try:
@@ -520,6 +534,7 @@ def solve_stage_milp(
             continue
         heur_plans[name] = sp
         offer(sp, name)
+        tell(name)
     base = MilpOptions(assignment=assignment, stages=S, polygon=polygon, flow=flow, d_safe=d_safe,
                        motion_only=motion_only, cuts=cuts, symmetry=symmetry,
                        t_low=t_low if use_tour_bounds else None, tour_bounds=tour_bounds if use_tour_bounds else None,
@@ -538,6 +553,7 @@ def solve_stage_milp(
                 offer(run.stage_plan, "upper")
             if refine:
                 offer(_refined(instance, run.stage_plan, notes, f"{variant}+refine"), f"{variant}+refine")
+        tell(variant, run.bound if variant == "lower" else None)  # the lower variant's dual bound is valid
     if refine:
         for name, sp in heur_plans.items():
             offer(_refined(instance, sp, notes, f"{name}+refine"), f"{name}+refine")

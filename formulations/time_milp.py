@@ -113,7 +113,8 @@ import pyomo.environ as pyo
 from pyomo.contrib.solver.common.factory import SolverFactory
 from pyomo.contrib.solver.common.results import TerminationCondition
 
-from formulations.solve import OPTIMAL_GAP, Candidate, MilpRun, SolveResult, _tree_from, highs_threads
+from formulations.solve import (OPTIMAL_GAP, Candidate, MilpRun, SolveResult, _tree_from, highs_threads,
+                                push_mip_start)
 from formulations.stage_milp import position_box
 from heuristics.base import PlanningError
 from seamless.errors import InputError
@@ -833,24 +834,6 @@ def _complete_start(tm: TimeModel, time_limit: float = 30.0) -> bool:
     return ok
 
 
-def _push_start(opt, tm: TimeModel) -> None:
-    """Hand the current variable values to HiGHS as a MIP start (as :func:`formulations.solve._warm_start`)."""
-    import highspy
-
-    m_ = tm.model
-    opt.set_instance(m_)
-    vmap = opt._pyomo_var_to_solver_var_map
-    col = [0.0] * len(vmap)
-    for v in m_.component_data_objects(pyo.Var):
-        idx = vmap.get(id(v))
-        if idx is not None:
-            col[idx] = float(v.value if v.value is not None else 0.0)
-    sol = highspy.HighsSolution()
-    sol.col_value = col
-    sol.value_valid = True
-    opt._solver_model.setSolution(sol)
-
-
 # -- refinement ----------------------------------------------------------------------------
 def retime(instance: Instance, g: GridPlan) -> np.ndarray:
     r"""Step durations with exact norms for the fixed waypoints (module docstring), by an LP.
@@ -1235,7 +1218,7 @@ def solve_time_milp(
         nv, nb, nc = _count(tm.model)
         pushed = False
         if accepted is not None and (rnd == 0 or (_set_start(tm, accepted) and _complete_start(tm))):
-            _push_start(opt, tm)  # round 0: the values are already the completed start
+            push_mip_start(opt, tm.model)  # round 0: the values are already the completed start
             pushed = True
         # the time limit bounds all rounds together, but a separation round always gets a quarter of it
         left = None if time_limit is None else max(time_limit - spent, 0.25 * time_limit if rnd else 0.01)
@@ -1250,7 +1233,7 @@ def solve_time_milp(
             notes.append(f"HiGHS ended with {tc.name} and no incumbent; solved again with a fresh instance")
             opt = SolverFactory("highs")
             if pushed and _set_start(tm, accepted) and _complete_start(tm):
-                _push_start(opt, tm)
+                push_mip_start(opt, tm.model)
             left = None if time_limit is None else max(time_limit - (time.perf_counter() - ts) - spent, 0.01)
             res = opt.solve(tm.model, time_limit=left, rel_gap=0.0 if gap is None else gap,
                             abs_gap=1e-9 if gap is None else None, threads=highs_threads(threads), load_solutions=False,

@@ -1,9 +1,9 @@
 """The stage MILP of P2 (``formulations.solve.solve_stage_milp``) as a benchmarked method.
 
 The task's time limit ``T`` is shared by the two variants: each HiGHS solve
-gets ``T / 2`` (``time_limit_share`` changes the share). Before the solve the
-task reports ``T_low`` and PMTP's completion time as its bound and incumbent,
-so that even a task the runner kills has both.
+gets ``T / 2`` (``time_limit_share`` changes the share). The solve reports
+``T_low``, each heuristic's plan and each variant's result as it goes
+(``progress``), so that even a task the runner kills has a bound and an incumbent.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from benchmarks.solvers.base import Outcome, Progress, Solver, options_of
 from formulations.solve import solve_stage_milp
 from seamless.instance import Instance
 
-EXCLUDE = ("time_limit", "warm_start", "heuristics", "variants")
+EXCLUDE = ("time_limit", "warm_start", "heuristics", "variants", "progress")
 CHOICES = {"assignment": ("region", "joint"), "flow": ("single", "multi")}
 
 
@@ -48,27 +48,11 @@ def outcome_of(res, extra: Mapping[str, Any] | None = None) -> Outcome:
     )
 
 
-def _prime(instance: Instance, assignment: str, progress: Progress, time_limit: float) -> None:
-    """Report T_low (region mode) and PMTP's time before the MILP starts."""
-    from heuristics.base import PlanningError, run_method
-    from heuristics.bound import lower_bound
-
-    if assignment == "region":
-        lb = lower_bound(instance, time_limit=time_limit)
-        if lb.certified:
-            progress.report(bound=lb.t_low, note="T_low")
-    try:
-        progress.report(incumbent=run_method("pmtp", instance).times.completion_time, note="pmtp")
-    except PlanningError:
-        pass
-
-
 def run(instance: Instance, options: Mapping[str, Any], time_limit: float, progress: Progress) -> Outcome:
     opts = dict(options)
     share = float(opts.pop("time_limit_share", 0.5))
     opts.setdefault("threads", 1)
-    _prime(instance, opts.get("assignment", "region"), progress, time_limit)
-    res = solve_stage_milp(instance, time_limit=max(share * time_limit, 1.0), **opts)
+    res = solve_stage_milp(instance, time_limit=max(share * time_limit, 1.0), progress=progress.report, **opts)
     progress.report(incumbent=res.upper_bound, bound=res.lower_bound, note="stage-milp")
     return outcome_of(res)
 
