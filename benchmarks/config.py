@@ -47,7 +47,6 @@ with its value, before any task runs.
 
 from __future__ import annotations
 
-import json
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -319,8 +318,3 @@ def load_config(path: str | Path) -> BenchConfig:
         raise UnreadableInput("config", str(p), f"not valid {kind}: {exc}") from None
     return config_from_dict(data, p.parent, str(p))
 
-
-def describe(config: BenchConfig) -> str:
-    """A one-paragraph JSON summary (for logs)."""
-    return json.dumps({"name": config.name, "families": [f.family for f in config.instances],
-                       "methods": [m.label for m in config.methods]})
