@@ -26,11 +26,11 @@ A config is a TOML (or YAML) file::
     files = ["path/to/instance.json"]   # relative to the config's folder
 
     [[methods]]
-    method = "pmtp"                  # see benchmarks.solvers.SOLVERS
+    method = "pmtp"                  # any method of seamless.method (seamless plan/solve/bound --help)
     [[methods]]
     method = "stage-milp"
     label = "milp-multi"             # the name in reports (default: the method)
-    options = { flow = "multi" }     # checked against the method's options
+    options = { flow = "multi" }     # the method's options (its options dataclass), checked
     time_limit = 30
     max_K = 8                        # optional filters on the instance
     min_K = 1
@@ -244,17 +244,17 @@ def _scenario_params(params: Mapping[str, Any], where: str, check) -> None:
 
 
 def _method(raw: Any, where: str, default_limit: float) -> MethodSpec:
-    from benchmarks.solvers import solver
+    from seamless.method import get_method
 
     t = _table(raw, where)
     _known(t, ("method", "label", "options", "time_limit", "min_K", "max_K"), where)
     name = t.get("method")
     try:
-        found = solver(name) if isinstance(name, str) else solver(repr(name))
+        found = get_method(name)
     except InputError as exc:
         raise InputError(f"{where}.method", name, exc.reason) from None
     options = dict(_table(t.get("options", {}), f"{where}.options"))
-    found.check_options(options, f"{where}.options")
+    found.options_type.from_mapping(options, f"{where}.options", bench=True)  # every option checked here
     limit = _time_limit(t["time_limit"], f"{where}.time_limit") if "time_limit" in t else default_limit
     min_k = _int_list(t.get("min_K", 0), f"{where}.min_K", 0)[0]
     max_k = _int_list(t["max_K"], f"{where}.max_K", 0)[0] if "max_K" in t else None

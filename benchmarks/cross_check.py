@@ -22,7 +22,7 @@ from pathlib import Path
 import pandas as pd
 
 from benchmarks.environment import environment_markdown
-from formulations.solve import solve_milp
+from formulations.milp_solve import solve_milp
 from formulations.stage_milp import MilpOptions
 from heuristics.bound import lower_bound
 from seamless.generate import generate_instance

@@ -54,7 +54,7 @@ def p2_reference(gaps_csv: Path) -> dict[str, dict]:
 
 
 def run_one(inst: Instance, dt: float, time_limit: float, threads: int, out: Path, warm_grid=None) -> dict:
-    from formulations.time_milp import solve_time_milp
+    from formulations.time_solve import solve_time_milp
 
     load0 = os.getloadavg()[0]
     t0 = time.perf_counter()
@@ -96,7 +96,7 @@ def load_grid(path: Path):
     """A grid plan saved by :func:`run_one`, or ``None``."""
     import numpy as np
 
-    from formulations.time_milp import GridPlan
+    from formulations.time_grid import GridPlan
 
     if not path.exists():
         return None

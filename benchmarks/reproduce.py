@@ -267,11 +267,10 @@ def _work(kind: str, params_dict: dict[str, Any], seed: int) -> tuple[dict[str, 
 
 def _init_worker() -> None:
     # Imports first, so that no run's time includes them.
-    import heuristics.base
-    import heuristics.bound  # noqa: F401
     import seamless.build  # noqa: F401
+    from seamless.method import load_methods
 
-    heuristics.base._load_all()
+    load_methods()
     try:
         from threadpoolctl import threadpool_limits
 

@@ -90,7 +90,8 @@ def _model_options(inst, mode: str, cfg: dict):
 
 
 def run_one(name: str, mode: str, config: str, time_limit: float) -> dict:
-    from formulations.solve import lp_relaxation_bound, solve_stage_milp
+    from formulations.milp_solve import lp_relaxation_bound
+    from formulations.solve import solve_stage_milp
     from seamless.generate import generate_instance
 
     k, m, s = INSTANCES[name]

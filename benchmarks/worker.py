@@ -7,7 +7,7 @@ instance, runs the method with the task's time limit and writes its row. A child
 ``HARD_FACTOR * time_limit + HARD_GRACE_S`` seconds, is killed together with
 everything it started (Bonmin's process, for one); its row is then a
 ``timeout`` with the incumbent and bound it last reported (see
-:class:`benchmarks.solvers.base.Progress`). A child that crashes gives a
+:class:`FileProgress`). A child that crashes gives a
 ``failed`` row with the end of its stderr. Nothing raises: every task gives
 exactly one row.
 """
@@ -27,6 +27,8 @@ from datetime import datetime, timezone
 from functools import lru_cache
 from pathlib import Path
 from typing import Any, Mapping
+
+from seamless.method import Progress
 
 __all__ = ["HARD_FACTOR", "HARD_GRACE_S", "run_task", "execute", "hard_limit"]
 
@@ -74,25 +76,48 @@ def _base_row(task: Mapping[str, Any]) -> dict[str, Any]:
     }
 
 
+class FileProgress(Progress):
+    """Progress kept in a JSON file, rewritten atomically at every report, so that a killed task has a row."""
+
+    def __init__(self, path: str | None = None) -> None:
+        super().__init__()
+        self.path = path
+
+    def emit(self) -> None:
+        if self.path is not None:
+            tmp = f"{self.path}.tmp"
+            with open(tmp, "w") as fh:
+                json.dump(self.to_dict(), fh)
+            os.replace(tmp, self.path)
+
+
 def execute(task: Mapping[str, Any], progress_path: str | None = None) -> dict[str, Any]:
-    """Run one task in this process and return its row (never raises for a method's failure)."""
-    from benchmarks.solvers import Progress, solver
+    """Run one task in this process and return its row (never raises for a method's failure).
+
+    The row records the method's outcome and ``settings``, every option the
+    method ran with (its options dataclass, after the task's time limit was
+    applied), so that a row says exactly what ran.
+    """
     from benchmarks.tasks import make_instance
+    from seamless.method import get_method
 
     row = _base_row(task)
-    progress = Progress(progress_path)
+    progress = FileProgress(progress_path)
     t0 = time.perf_counter()
     try:  # wall_s counts the method's run only: not imports, not building the instance
         recipe = dict(task["recipe"])
         name = recipe.pop("name", None)
         inst = make_instance(recipe, name)
         row.update(K=inst.num_cps, M=inst.num_uavs)
-        method = solver(task["method"])
+        method = get_method(task["method"])
+        options = method.options_type.from_mapping(task["options"], "options", bench=True)
+        options = method.task_options(options, float(task["time_limit"]))
+        row["settings"] = json.dumps(options.to_dict(), sort_keys=True, default=str)
         t0 = progress.t0 = time.perf_counter()
-        out = method.run(inst, method.resolved(task["options"]), float(task["time_limit"]), progress)
+        out = method.solve(inst, options, progress)
         row.update(status=out.status, solver_status=out.solver_status, completion_time=out.completion_time,
                    lower_bound=out.lower_bound, upper_bound=out.upper_bound, gap=out.gap, nodes=out.nodes,
-                   error=out.error, extra=json.dumps(out.extra, default=str))
+                   error=out.error, extra=json.dumps(dict(out.info), default=str))
     except Exception as exc:  # noqa: BLE001 - a method's crash is a failed row, with its traceback
         row.update(status="failed", solver_status="exception", error=f"{type(exc).__name__}: {exc}",
                    extra=json.dumps({"traceback": traceback.format_exc(limit=8)}))

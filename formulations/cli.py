@@ -1,4 +1,11 @@
-"""``seamless solve``: the exact formulations on the command line."""
+"""``seamless solve``: the exact formulations on the command line.
+
+``--formulation`` lists every method of the ``solve`` command (the stage MILP
+and the MINLP of P2, the time-indexed MILP of P1); every option of each is a
+flag, generated from its options (``seamless.method``). Progress goes to
+standard error as each step ends (``--quiet`` silences it); the summary on
+standard output says what the bounds certify and why a gap remains.
+"""
 
 from __future__ import annotations
 
@@ -7,88 +14,91 @@ import json
 from pathlib import Path
 
 from seamless.cli import EXIT_OK, register
+from seamless.method import StderrProgress, add_option_flags, get_method, method_names, method_types, options_from_args
 
-FORMULATIONS = ("stage-milp", "minlp", "time-milp")
+DEFAULT_FORMULATION = "stage-milp"
 
 
 def _add_solve(p: argparse.ArgumentParser) -> None:
     p.add_argument("instance", type=Path, help="CP instance (JSON)")
-    p.add_argument("--formulation", choices=FORMULATIONS, default="stage-milp")
-    p.add_argument("--assignment", choices=("region", "joint"), default="region")
-    p.add_argument("--time-limit", type=float, help="seconds per MILP solve (default: none)")
-    p.add_argument("--gap", type=float, help="relative gap at which HiGHS stops (default 0: prove optimality)")
-    p.add_argument("--threads", type=int, help="HiGHS threads")
-    p.add_argument("--polygon", type=int, default=32, help="J, directions of the polygons (default 32)")
-    p.add_argument("--stages", type=int, help="S_max (default K)")
-    p.add_argument("--flow", choices=("single", "multi"), default="multi", help="backhaul flow (default multi)")
-    p.add_argument("--d-safe", action=argparse.BooleanOptionalAction, default=False,
-                   help="model d_safe at stage positions (default off)")
-    p.add_argument("--motion-only", action=argparse.BooleanOptionalAction, default=True,
-                   help="allow stages that serve nothing (off: exactly eq. 24)")
-    p.add_argument("--hover-conflict", action=argparse.BooleanOptionalAction, default=True,
-                   help="stage MILP: the hover bound over stage groups the backhaul allows (default on)")
-    p.add_argument("--joint-bounds", action=argparse.BooleanOptionalAction, default=False,
-                   help="stage MILP, joint mode: eq. (28) and the tour cut for the best assignment (K <= 13)")
-    p.add_argument("--refine", action=argparse.BooleanOptionalAction, default=True,
-                   help="refine every structure with exact norms (Ipopt)")
-    p.add_argument("--warm-start", type=Path, help="stage plan to seed the lower variant (default: PMTP's)")
-    p.add_argument("--dt", type=float, help="time-milp: step length in seconds (required there)")
+    p.add_argument("--formulation", choices=method_names("solve"), default=DEFAULT_FORMULATION,
+                   help=f"which model (default {DEFAULT_FORMULATION}): "
+                        + "; ".join(f"{m.name}: {m.summary}" for m in method_types("solve")))
     p.add_argument("--out", type=Path, help="write the best verified plan (timed plan, JSON)")
-    p.add_argument("--stage-out", type=Path, help="write it as a stage plan too")
+    p.add_argument("--stage-out", type=Path,
+                   help="write it as a stage plan too (" + ", ".join(
+                       m.name for m in method_types("solve") if m.makes_stage_plan) + ")")
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--quiet", action="store_true", help="no progress on standard error")
+    add_option_flags(p, method_types("solve"))
+
+
+def gap_reason(res, options) -> str | None:
+    """Why a positive certified gap remains, in one sentence (``None`` when there is none to explain)."""
+    info = res.info
+    if res.lower_bound is None:
+        if res.upper_bound is None:
+            return None
+        return ("no lower bound: none is known for P1 in joint mode (see seamless bound)"
+                if info.get("options", {}).get("formulation") == "time-milp" else "no proven lower bound")
+    if res.gap is None or res.solver_status == "optimal":
+        return None
+    runs = info.get("runs", [])
+    stopped = [r["variant"] for r in runs if any(w in str(r["status"]) for w in ("TimeLimit", "LIMIT", "killed",
+                                                                                   "interrupted", "iterationLimit"))]
+    if stopped:
+        return f"the solve stopped at its time limit ({', '.join(stopped)}): raise --time-limit"
+    form = info.get("options", {}).get("formulation")
+    if form == "stage-milp":
+        return ("every solve finished; the gap is the polygon sandwich: the lower variant's circumscribed "
+                f"{options.polygon}-gons admit more than the exact ranges, the upper's inscribed ones less "
+                "(raise --polygon to narrow it)")
+    if form == "time-milp":
+        return ("T_low ignores the backhaul and the grid rounds every step: the interval is between a relaxation "
+                "of P1 and a grid plan (refine dt to lower the plan)")
+    return "the proven bound and the best verified plan do not meet within the solver's tolerances"
 
 
 def _run_solve(args: argparse.Namespace) -> int:
     from seamless.errors import InputError
     from seamless.instance import load_instance
-    from seamless.plan import StagePlan, load_plan, save_plan
+    from seamless.plan import save_plan
 
+    method = get_method(args.formulation, "solve")
+    options = options_from_args(method, args)
+    if args.stage_out is not None and not method.makes_stage_plan:
+        raise InputError("--stage-out", str(args.stage_out), f"{args.formulation} plans in time steps: its plan "
+                         "is not a stage plan")
     inst = load_instance(args.instance)
-    warm = None
-    if args.warm_start is not None:
-        warm = load_plan(args.warm_start, inst)
-        if not isinstance(warm, StagePlan):
-            raise InputError("--warm-start", str(args.warm_start), "expected a stage plan file (with 'stages')")
-    common = dict(assignment=args.assignment, time_limit=args.time_limit, gap=args.gap, threads=args.threads,
-                  polygon=args.polygon, stages=args.stages, d_safe=args.d_safe, motion_only=args.motion_only)
-    if args.formulation == "stage-milp":
-        from formulations.solve import solve_stage_milp
-
-        res = solve_stage_milp(inst, flow=args.flow, refine=args.refine, warm_start=warm,
-                               hover_conflict=args.hover_conflict, joint_bounds=args.joint_bounds, **common)
-    elif args.formulation == "time-milp":
-        from formulations.time_milp import solve_time_milp
-
-        if args.dt is None:
-            raise InputError("--dt", None, "the time-milp formulation needs a step length in seconds")
-        if args.stage_out is not None:
-            raise InputError("--stage-out", str(args.stage_out), "a time-indexed plan is not a stage plan")
-        res = solve_time_milp(inst, dt=args.dt, assignment=args.assignment, time_limit=args.time_limit,
-                              gap=args.gap, threads=args.threads, polygon=args.polygon, d_safe=args.d_safe,
-                              refine=args.refine, warm_start=warm)
-    else:
-        from formulations.minlp import solve_minlp
-
-        res = solve_minlp(inst, warm_start=warm, **common)
+    progress = StderrProgress(args.formulation) if not args.quiet else None
+    res = method.run(inst, options, progress)
     if res.plan is not None:
         if args.out is not None:
-            save_plan(res.plan.to_plan(inst) if isinstance(res.plan, StagePlan) else res.plan, args.out)
-        if args.stage_out is not None:
-            save_plan(res.plan, args.stage_out)
-    out = res.to_dict()
+            save_plan(res.plan, args.out)
+        if args.stage_out is not None and res.stage_plan is not None:
+            save_plan(res.stage_plan, args.stage_out)
+    out = dict(res.info)
+    reason = gap_reason(res, options)
+    out["gap_reason"] = reason
     if args.json:
         print(json.dumps(out, indent=2, default=str))
-    else:
-        fmt = lambda x: "n/a" if x is None else f"{x:.3f}"  # noqa: E731
-        print(f"{args.formulation} ({args.assignment}): {res.status}; lower {fmt(res.lower_bound)} s, "
-              f"upper {fmt(res.upper_bound)} s (from {res.plan_source}), gap "
-              f"{'n/a' if res.gap is None else f'{100 * res.gap:.4f} %'}, {res.wall_s:.1f} s")
-        print(f"  certified {out['certificate']}")
-        for c in res.candidates:
-            print(f"  candidate {c.source}: {fmt(c.completion_time)} s, {c.note}")
-        for n in res.notes:
-            print(f"  note: {n}")
+        return EXIT_OK
+    fmt = lambda x: "n/a" if x is None else f"{x:.3f}"  # noqa: E731
+    assignment = out.get("options", {}).get("assignment")
+    print(f"{args.formulation} ({assignment}): {res.solver_status}; lower {fmt(res.lower_bound)} s, "
+          f"upper {fmt(res.upper_bound)} s (from {out.get('plan_source')}), gap "
+          f"{'n/a' if res.gap is None else f'{100 * res.gap:.4f} %'}, {res.wall_s:.1f} s")
+    if reason:
+        print(f"  why a gap remains: {reason}")
+    print(f"  certified {out['certificate']}")
+    for c in out.get("candidates", []):
+        print(f"  candidate {c['source']}: {fmt(c['completion_time'])} s, {c['note']}")
+    for n in out.get("notes", []):
+        print(f"  note: {n}")
+    if res.plan is not None and args.out is not None:
+        print(f"  wrote {args.out}" + (f" and {args.stage_out}" if args.stage_out is not None else ""))
     return EXIT_OK
 
 
-register("solve", "solve P2 exactly: certified lower and upper bounds", _add_solve, _run_solve)
+register("solve", "solve P2 (stage-milp, minlp) or P1 on a grid (time-milp): certified bounds and the best "
+         "verified plan", _add_solve, _run_solve)

@@ -49,100 +49,42 @@ from dataclasses import dataclass, field
 import numpy as np
 import pyomo.environ as pyo
 
-from seamless.errors import InputError
+from formulations.options import VARIANTS, StageMilpOptions
 from seamless.instance import Instance
+from seamless.method import option
 
 __all__ = ["MilpOptions", "StageModel", "build_stage_milp"]
 
 
 @dataclass(frozen=True)
-class MilpOptions:
-    """How the stage MILP is built.
+class MilpOptions(StageMilpOptions):
+    """How one variant of the stage MILP is built: the solve's options plus what the solve derives.
+
+    The options themselves (assignment, slots, polygon, flow, ``d_safe``,
+    motion-only stages, cuts, symmetry, big-M, the extra cuts) are
+    :class:`formulations.options.StageMilpOptions`'s, each documented there.
 
     Attributes
     ----------
     variant
         ``"lower"`` (circumscribed polygons, a relaxation) or ``"upper"``
         (inscribed polygons, a restriction).
-    assignment
-        ``"region"`` (every CP by its owner, eq. 18) or ``"joint"``.
-    stages
-        Number of slots ``S``; default ``K`` (at least 1).
-    polygon
-        ``J``, the number of polygon directions (at least 3).
-    flow
-        ``"single"`` (one commodity, each UAV consumes a unit) or ``"multi"``
-        (one commodity per UAV: a tighter relaxation).
-    d_safe
-        Model ``||q_m - q_m'|| >= d_safe`` at stage positions by disjunctions.
-    motion_only
-        Allow stages that serve nothing (``False``: eq. 24).
-    cuts
-        Add the valid inequalities of :func:`add_valid_cuts`.
-    symmetry
-        Add the symmetry-breaking constraints of :func:`break_symmetry`.
     t_low
         A certified ``T_low`` (region mode) to add as a cut, or ``None``.
     tour_bounds
         Proven lower bounds on every UAV's closed tour through its CPs
         (region mode), for the per-UAV flight cuts, or ``None``.
-    big_m
-        ``"tight"`` (default: the convex-hull collector position, and range
-        rows with the exact big-M of each direction over the box, none where
-        the box keeps the side in range) or ``"naive"`` (the plain textbook
-        model: one big-M row per CP and coordinate for the collector, and every
-        range row with the box's diagonal as its constant). Both are exact for
-        integral ``y``, ``a``; ``"naive"`` has the weaker relaxation.
-    hover_sync
-        Add :func:`hover_sync_cut` (the sorted-matching bound on total hover).
-    segment_cuts
-        ``w >= 1``: add :func:`segment_flight_cuts` for windows of up to ``w``
-        transitions (``0``: none).
-    backhaul
-        ``False`` drops the range rows and flows (a relaxation: a lower bound
-        only; its plans are not stage plans with a backhaul).
-    conflicts
-        Add :func:`relay_conflict_cuts` (pairs of CPs that no stage can serve
-        together, since no placement of the other UAVs connects both to the BS).
-    hover_conflict
-        Add :func:`hover_conflict_cut` (the least total hover of any grouping of
-        the CPs into stages that the backhaul allows).
-    joint_bounds
-        Joint mode: add :func:`joint_partition_cuts` (eq. 28 and the tour cut
-        for the best assignment, by enumeration; ``K <= 13``).
     """
 
-    variant: str = "lower"
-    assignment: str = "region"
-    stages: int | None = None
-    polygon: int = 32
-    flow: str = "multi"
-    d_safe: bool = False
-    motion_only: bool = True
-    cuts: bool = True
-    symmetry: bool = True
-    t_low: float | None = None
-    tour_bounds: tuple[float, ...] | None = None
-    big_m: str = "tight"
-    hover_sync: bool = False
-    segment_cuts: int = 0
-    backhaul: bool = True
-    conflicts: bool = False
-    hover_conflict: bool = True
-    joint_bounds: bool = False
+    variant: str = option("lower", "polygon variant", choices=VARIANTS, cli=False, bench=False)
+    t_low: float | None = option(None, "a certified T_low to add as a cut", low=0, cli=False, bench=False)
+    tour_bounds: tuple[float, ...] | None = option(None, "proven lower bounds on every UAV's closed tour",
+                                                   cli=False, bench=False)
 
-    def __post_init__(self) -> None:
-        choices = {"variant": ("lower", "upper"), "assignment": ("region", "joint"), "flow": ("single", "multi"),
-                   "big_m": ("tight", "naive")}
-        for name, allowed in choices.items():
-            if getattr(self, name) not in allowed:
-                raise InputError(name, getattr(self, name), f"expected one of {', '.join(allowed)}")
-        if self.polygon < 3:
-            raise InputError("polygon", self.polygon, "a polygon needs at least 3 directions")
-        if self.stages is not None and self.stages < 1:
-            raise InputError("stages", self.stages, "at least one stage is needed")
-        if self.segment_cuts < 0:
-            raise InputError("segment_cuts", self.segment_cuts, "must be non-negative")
+    @classmethod
+    def of(cls, options: StageMilpOptions, **derived) -> "MilpOptions":
+        """The build options of one variant from the solve's options."""
+        return cls(**({s.name: getattr(options, s.name) for s in options.specs()} | derived))
 
     @property
     def shrink(self) -> float:
@@ -164,7 +106,7 @@ class StageModel:
     notes: list[str] = field(default_factory=list)
 
 
-def _directions(J: int) -> np.ndarray:
+def directions(J: int) -> np.ndarray:
     t = 2 * math.pi * np.arange(J) / J
     return np.stack([np.cos(t), np.sin(t)], axis=1)
 
@@ -295,7 +237,7 @@ def flight_covers_every_uav(sm: StageModel) -> None:
     direction: the J-gon version of :math:`\|q_{m,s+1} - q_{ms}\| \le v_{max} f_s`.
     """
     m_, inst, S = sm.model, sm.instance, sm.num_stages
-    U = _directions(sm.options.polygon)
+    U = directions(sm.options.polygon)
     c = sm.options.shrink
     m_.L = pyo.RangeSet(0, len(U) - 1)
 
@@ -322,7 +264,7 @@ def edge_in_range_at_both_ends(sm: StageModel) -> None:
     need no row.
     """
     m_, inst, S = sm.model, sm.instance, sm.num_stages
-    U = _directions(sm.options.polygon)
+    U = directions(sm.options.polygon)
     c = sm.options.shrink
     lo, hi = sm.box
     bs = np.asarray(inst.bs, float)
@@ -409,7 +351,7 @@ def separation_at_stages(sm: StageModel) -> None:
     :math:`d + \sum_c |u_{lc}| (hi_c - lo_c)` is the exact worst case over the box.
     """
     m_, inst = sm.model, sm.instance
-    U = _directions(sm.options.polygon)
+    U = directions(sm.options.polygon)
     d = inst.d_safe * (1.0 if sm.options.variant == "upper" else math.cos(math.pi / sm.options.polygon))
     lo, hi = sm.box
     span = hi - lo

@@ -1,78 +1,28 @@
-"""One small interface for every planner (benchopt-style: one file per method).
+"""What every planner shares: the verified result, the error, the relay chain.
 
-A planner is a function ``plan(instance, **options) -> Plan | StagePlan``.
-:func:`run_method` calls it, converts a stage plan to its timed plan, and
-puts the result through the one verifier: a method never returns an
-infeasible plan as a result, it raises :class:`PlanningError` with the reason.
+A planner is a :class:`PlannerMethod` (``seamless.method``): its ``plan``
+returns a plan or a stage plan and what it did; :meth:`PlannerMethod.solve`
+converts a stage plan to its timed plan and puts it through the one
+verifier. A method never returns an infeasible plan as a result: it ends
+``failed`` with the reason (:class:`PlanningError`). :func:`run_method` is the
+short way to call a planner by name and get the verified plan or the error.
 """
 
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
-from dataclasses import dataclass, field
 from typing import Any
 
-from seamless.errors import InputError
-from seamless.plugins import import_present
 from seamless.instance import Instance
-from seamless.plan import Plan, PlanTimes, StagePlan, plan_times
-from seamless.verify import Report, verify
+from seamless.method import Method, Options, Outcome, Progress, get_method
+from seamless.plan import Plan, StagePlan
+from seamless.verify import verify
 
-__all__ = ["PlanningError", "MethodResult", "register_method", "METHODS", "run_method", "chain_tree"]
+__all__ = ["PlanningError", "PlannerMethod", "run_method", "chain_tree"]
 
 
 class PlanningError(RuntimeError):
     """A method could not produce a feasible plan; the message says why."""
-
-
-@dataclass(frozen=True)
-class MethodResult:
-    """A verified plan of one method.
-
-    Attributes
-    ----------
-    method
-        The method's name.
-    plan
-        The timed plan (MODEL.md section 5), accepted by the verifier.
-    stage_plan
-        The stage plan with its trees (MODEL.md section 6), for methods that
-        make one (PMTP, CSTP); ``None`` otherwise.
-    report
-        The verifier's report on ``plan``.
-    times
-        Completion, collecting and other time.
-    wall_s
-        Seconds spent planning (verification excluded).
-    info
-        Method-specific facts (choices taken, counts), JSON-serialisable.
-    """
-
-    method: str
-    plan: Plan
-    stage_plan: StagePlan | None
-    report: Report
-    times: PlanTimes
-    wall_s: float
-    info: dict[str, Any] = field(default_factory=dict)
-
-
-Planner = Callable[..., "tuple[Plan | StagePlan, dict[str, Any]]"]
-METHODS: dict[str, Planner] = {}
-
-
-def register_method(name: str) -> Callable[[Planner], Planner]:
-    """Decorator: make a planner available to :func:`run_method` as ``name``.
-
-    The planner returns ``(plan_or_stage_plan, info)``.
-    """
-
-    def deco(fn: Planner) -> Planner:
-        METHODS[name] = fn
-        return fn
-
-    return deco
 
 
 def chain_tree(num_uavs: int) -> tuple[tuple[int, int], ...]:
@@ -80,33 +30,47 @@ def chain_tree(num_uavs: int) -> tuple[tuple[int, int], ...]:
     return tuple((m, m + 1) for m in range(num_uavs))
 
 
-def run_method(name: str, instance: Instance, **options: Any) -> MethodResult:
-    """Plan with method ``name`` and verify the plan.
+class PlannerMethod(Method):
+    """A method that makes one plan: ``plan(instance, options, progress) -> (plan or stage plan, info)``."""
+
+    command = "plan"
+
+    def plan(self, instance: Instance, options: Options, progress: Progress) -> tuple[Plan | StagePlan, dict[str, Any]]:
+        raise NotImplementedError
+
+    def solve(self, instance: Instance, options: Options, progress: Progress) -> Outcome:
+        t0 = time.perf_counter()
+        try:
+            out, info = self.plan(instance, options, progress)
+        except PlanningError as exc:
+            return Outcome(self.name, "failed", "planning_error", error=str(exc), wall_s=time.perf_counter() - t0)
+        wall = time.perf_counter() - t0
+        stage_plan = out if isinstance(out, StagePlan) else None
+        plan = out.to_plan(instance) if stage_plan is not None else out
+        report = verify(instance, plan)
+        if not report.feasible:
+            first = report.violations[0]
+            return Outcome(self.name, "failed", "infeasible", wall_s=wall, info=dict(info), error=(
+                f"{self.name} produced an infeasible plan on {instance.name}: {len(report.violations)} violations, "
+                f"first {first.kind} at t={first.t:.3f} s ({first.detail})"))
+        T = report.completion_time
+        progress.report(incumbent=T, note=f"{self.name}: verified plan")
+        return Outcome(self.name, "ok", "verified", plan=plan, stage_plan=stage_plan, report=report,
+                       completion_time=T, upper_bound=T, wall_s=wall, info=dict(info))
+
+
+def run_method(name: str, instance: Instance, options: Options | None = None, /, **overrides: Any) -> Outcome:
+    """Plan with the planner ``name`` and return its verified outcome.
 
     Raises
     ------
     InputError
-        For an unknown method.
+        For an unknown method or a bad option.
     PlanningError
         If the method fails or its plan does not pass the verifier.
     """
-    _load_all()
-    if name not in METHODS:
-        raise InputError("method", name, f"unknown method; known: {', '.join(sorted(METHODS))}")
-    t0 = time.perf_counter()
-    out, info = METHODS[name](instance, **options)
-    wall = time.perf_counter() - t0
-    stage_plan = out if isinstance(out, StagePlan) else None
-    plan = out.to_plan(instance) if stage_plan is not None else out
-    report = verify(instance, plan)
-    if not report.feasible:
-        first = report.violations[0]
-        raise PlanningError(
-            f"{name} produced an infeasible plan on {instance.name}: {len(report.violations)} violations, "
-            f"first {first.kind} at t={first.t:.3f} s ({first.detail})"
-        )
-    return MethodResult(name, plan, stage_plan, report, plan_times(plan), wall, dict(info))
-
-
-def _load_all() -> None:
-    import_present(("heuristics.pmtp", "heuristics.ttp", "heuristics.cstp"))
+    method = get_method(name, "plan")
+    out = method.run(instance, options, **overrides)
+    if out.plan is None:
+        raise PlanningError(out.error or f"{name} returned no plan")
+    return out

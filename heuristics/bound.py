@@ -13,12 +13,14 @@ eq. (28) allows. A heuristic tour never enters it.
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 from heuristics.tsp import TourResult, solve_tsp
 from seamless.instance import Instance
+from seamless.method import Method, Options, Outcome, Progress, option, register
 
-__all__ = ["UavBound", "LowerBound", "lower_bound", "region_tours"]
+__all__ = ["UavBound", "LowerBound", "lower_bound", "region_tours", "BoundOptions", "TLow"]
 
 
 @dataclass(frozen=True)
@@ -105,3 +107,30 @@ def lower_bound(instance: Instance, time_limit: float | None = None) -> LowerBou
         certified=True,  # every term is a proven bound (TourResult.lower_bound)
         tours_optimal=all(u.proven_optimal for u in per),
     )
+
+
+@dataclass(frozen=True)
+class BoundOptions(Options):
+    """Options of ``seamless bound``."""
+
+    time_limit: float | None = option(None, "time limit of each exact TSP solve (s); none: until proven optimal",
+                                      above=0)
+
+
+@register
+class TLow(Method):
+    """``T_low`` as a method: a certified lower bound for region assignment (P1 and P2)."""
+
+    name = "bound"
+    summary = "T_low of eq. (28): the per-UAV TSP bound, certified (region assignment)"
+    command = "bound"
+    options_type = BoundOptions
+
+    def solve(self, instance: Instance, options: BoundOptions, progress: Progress) -> Outcome:
+        t0 = time.perf_counter()
+        lb = lower_bound(instance, time_limit=options.time_limit)
+        progress.report(bound=lb.t_low if lb.certified else None, note="T_low")
+        return Outcome(self.name, "ok" if lb.certified else "timeout",
+                       "certified" if lb.certified else "uncertified",
+                       lower_bound=lb.t_low if lb.certified else None, wall_s=time.perf_counter() - t0,
+                       info={"t_low": lb.t_low, "tours_optimal": lb.tours_optimal, **lb.to_dict()})

@@ -1,4 +1,9 @@
-"""``seamless plan`` and ``seamless bound``: the planners on the command line."""
+"""``seamless plan`` and ``seamless bound``: the planners and the bounds on the command line.
+
+Both commands take their methods from the registry (``seamless.method``):
+``--method`` lists every method of the command, and every option of every
+method is a flag, generated from the method's options.
+"""
 
 from __future__ import annotations
 
@@ -7,78 +12,92 @@ import json
 from pathlib import Path
 
 from seamless.cli import EXIT_INFEASIBLE, EXIT_OK, register
-
-METHOD_NAMES = ("pmtp", "ttp", "cstp")
+from seamless.method import StderrProgress, add_option_flags, get_method, method_names, method_types, options_from_args
 
 
 def _add_plan(p: argparse.ArgumentParser) -> None:
     p.add_argument("instance", type=Path, help="CP instance (JSON)")
-    p.add_argument("--method", choices=METHOD_NAMES, required=True, help="planner")
-    p.add_argument("--out", type=Path, required=True, help="plan file to write (JSON, MODEL.md section 5)")
-    p.add_argument("--stage-out", type=Path, help="also write the stage plan with its trees (PMTP, CSTP)")
+    p.add_argument("--method", choices=method_names("plan"), required=True,
+                   help="; ".join(f"{m.name}: {m.summary}" for m in method_types("plan")))
+    p.add_argument("--out", type=Path, required=True, help="plan file to write (JSON, docs/model.md section 5)")
+    p.add_argument("--stage-out", type=Path,
+                   help="also write the stage plan with its trees ("
+                        + ", ".join(m.name for m in method_types("plan") if m.makes_stage_plan) + ")")
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--quiet", action="store_true", help="no progress on standard error")
+    add_option_flags(p, method_types("plan"))
 
 
 def _run_plan(args: argparse.Namespace) -> int:
-    from heuristics.base import PlanningError, run_method
+    from seamless.errors import InputError
     from seamless.instance import load_instance
     from seamless.plan import save_plan
 
+    method = get_method(args.method, "plan")
+    options = options_from_args(method, args)
+    if args.stage_out is not None and not method.makes_stage_plan:
+        raise InputError("--stage-out", str(args.stage_out), f"{args.method} makes no stage plan (it plans in "
+                         "continuous time); leave --stage-out out")
     inst = load_instance(args.instance)
-    try:
-        res = run_method(args.method, inst)
-    except PlanningError as exc:
-        print(f"seamless plan: {exc}")
+    progress = StderrProgress(args.method) if not args.quiet else None
+    res = method.run(inst, options, progress)
+    if res.plan is None:
+        print(f"seamless plan: {res.error}")
         return EXIT_INFEASIBLE
     save_plan(res.plan, args.out)
     if args.stage_out is not None and res.stage_plan is not None:
         save_plan(res.stage_plan, args.stage_out)
+    times = res.times
     out = {
         "method": args.method,
         "instance": inst.name,
-        "completion_time": res.times.completion_time,
-        "hover_time": res.times.hover_time,
-        "flight_time": res.times.flight_time,
+        "completion_time": times.completion_time,
+        "hover_time": times.hover_time,
+        "flight_time": times.flight_time,
         "wall_s": res.wall_s,
         "feasible": res.report.feasible,
-        "margins": {k: v for k, v in res.report.margins.__dict__.items()},
-        "info": res.info,
+        "margins": dict(res.report.margins.__dict__),
+        "options": options.to_dict(),
+        "info": dict(res.info),
     }
+    for key in ("first_plan", "improvements"):  # what anytime planners say of their search
+        if key in res.info:
+            out[key] = res.info[key]
     if args.json:
-        print(json.dumps(out, indent=2))
+        print(json.dumps(out, indent=2, default=str))
     else:
         print(
             f"{args.method}: completion time {out['completion_time']:.3f} s "
             f"(collecting {out['hover_time']:.3f} s, other {out['flight_time']:.3f} s), "
             f"planned in {out['wall_s']:.3f} s, verified feasible; wrote {args.out}"
+            + (f" and {args.stage_out}" if args.stage_out is not None else "")
         )
     return EXIT_OK
 
 
 def _add_bound(p: argparse.ArgumentParser) -> None:
     p.add_argument("instance", type=Path, help="CP instance (JSON)")
-    p.add_argument("--time-limit", type=float, help="time limit of each exact TSP solve (s)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    add_option_flags(p, method_types("bound"))
 
 
 def _run_bound(args: argparse.Namespace) -> int:
-    from heuristics.bound import lower_bound
-    from seamless.errors import InputError
     from seamless.instance import load_instance
 
-    if args.time_limit is not None and not args.time_limit > 0:
-        raise InputError("--time-limit", args.time_limit, "must be positive")
-    lb = lower_bound(load_instance(args.instance), time_limit=args.time_limit)
+    method = get_method("bound", "bound")
+    options = options_from_args(method, args)
+    res = method.run(load_instance(args.instance), options)
+    info = res.info
     if args.json:
-        print(json.dumps(lb.to_dict(), indent=2))
+        print(json.dumps(dict(info), indent=2, default=str))
     else:
-        print(f"T_low = {lb.t_low:.3f} s (UAV {lb.slowest}; certified: {lb.certified}, "
-              f"every tour proven optimal: {lb.tours_optimal})")
-        for u in lb.per_uav:
-            print(f"  UAV {u.uav}: {len(u.cps)} CPs, tour >= {u.tour_lower_bound:.3f} m, hover {u.hover:.3f} s, "
-                  f"T_m = {u.t_tsp:.3f} s")
+        print(f"T_low = {info['t_low']:.3f} s (UAV {info['slowest_uav']}; certified: {info['certified']}, "
+              f"every tour proven optimal: {info['tours_optimal']})")
+        for u in info["per_uav"]:
+            print(f"  UAV {u['uav']}: {u['num_cps']} CPs, tour >= {u['tour_lower_bound']:.3f} m, "
+                  f"hover {u['hover']:.3f} s, T_m = {u['t_tsp']:.3f} s")
     return EXIT_OK
 
 
-register("plan", "plan with one of the paper's methods and verify the plan", _add_plan, _run_plan)
-register("bound", "the certified lower bound T_low of eq. (28)", _add_bound, _run_bound)
+register("plan", "plan with one of the planners and verify the plan", _add_plan, _run_plan)
+register("bound", "certified lower bounds on the optimum (T_low of eq. 28)", _add_bound, _run_bound)

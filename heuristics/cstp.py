@@ -68,16 +68,18 @@ transition, the longest flight of any UAV over ``v_max``.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from heuristics.base import PlanningError, chain_tree, register_method
+from heuristics.base import PlannerMethod, PlanningError, chain_tree
 from heuristics.geometry import Annulus, closest_point
 from seamless.instance import Instance
+from seamless.method import Options, Progress, option, register
 from seamless.plan import Stage, StagePlan
 
-__all__ = ["plan_cstp", "cstp_sequence", "ANGLE_TIE", "RANGE_SLACK"]
+__all__ = ["CstpOptions", "Cstp", "plan_cstp", "cstp_sequence", "ANGLE_TIE", "RANGE_SLACK"]
 
 ANGLE_TIE = 1e-9  # rad; angles closer than this count as equal
 _SEP_TOL = 1e-6  # m; slack kept above d_safe by the planner itself
@@ -331,15 +333,27 @@ def _via(placer: _Placer, X: np.ndarray, Y: np.ndarray, m: int, depth: int) -> l
     return _via(placer, X, Z, m, depth - 1) + [Z] + _via(placer, Z, Y, m, depth - 1)
 
 
-@register_method("cstp")
-def plan_cstp(instance: Instance, *, passes: int = 3, slack: float = RANGE_SLACK,
-              via_depth: int = 4) -> tuple[StagePlan, dict[str, Any]]:
+@dataclass(frozen=True)
+class CstpOptions(Options):
+    """Options of CSTP."""
+
+    passes: int = option(3, "sweeps over the cyclic sequence; the best is kept", low=1)
+    slack: float = option(RANGE_SLACK, "metres kept inside every range and above d_safe where the placement "
+                          "allows it", low=0)
+    via_depth: int = option(4, "how many times a transition that breaks d_safe may be halved by motion-only "
+                            "stages", low=0)
+
+
+def plan_cstp(instance: Instance, options: CstpOptions | None = None, /,
+              **overrides: Any) -> tuple[StagePlan, dict[str, Any]]:
     """Plan CSTP: one CP at a time in angular order, each by its region owner.
 
     Parameters
     ----------
     instance
         The CP instance.
+    options, overrides
+        :class:`CstpOptions`:
     passes
         Sweeps over the cyclic sequence (the first starting from the ray
         placement, each next from the last stage of the one before); the best
@@ -366,11 +380,11 @@ def plan_cstp(instance: Instance, *, passes: int = 3, slack: float = RANGE_SLACK
     PlanningError
         When no sweep yields a plan that keeps ``d_safe`` in every transition.
     """
+    o = CstpOptions.build(options, **overrides)
+    passes, slack, via_depth = o.passes, o.slack, o.via_depth
     K, M = instance.num_cps, instance.num_uavs
     if K == 0:
         raise PlanningError("cstp: the instance has no CP")
-    if passes < 1:
-        raise PlanningError("cstp: passes must be at least 1")
     seq = cstp_sequence(instance)
     placer = _Placer(instance, slack)
     tree = chain_tree(M)
@@ -432,3 +446,16 @@ def plan_cstp(instance: Instance, *, passes: int = 3, slack: float = RANGE_SLACK
         "completion_time": float(T),
     }
     return plan, info
+
+
+@register
+class Cstp(PlannerMethod):
+    """CSTP as a method."""
+
+    name = "cstp"
+    summary = "CSTP, the paper's cluster-sequence baseline: one CP at a time in angular order"
+    options_type = CstpOptions
+    makes_stage_plan = True
+
+    def plan(self, instance: Instance, options: CstpOptions, progress: Progress):
+        return plan_cstp(instance, options)

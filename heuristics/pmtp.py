@@ -37,14 +37,15 @@ from typing import Any
 
 import numpy as np
 
-from heuristics.base import PlanningError, chain_tree, register_method
+from heuristics.base import PlannerMethod, PlanningError, chain_tree
 from heuristics.bound import lower_bound
 from heuristics.repair import repair_separation
 from heuristics.geometry import Annulus, closest_point, feasible, least_detour_point, paper_p3_point
 from seamless.instance import Instance
+from seamless.method import Options, Progress, option, register
 from seamless.plan import Stage, StagePlan
 
-__all__ = ["plan_pmtp"]
+__all__ = ["PmtpOptions", "Pmtp", "plan_pmtp"]
 
 EPS = 1e-9
 EDGE_CANDIDATES = 8  # (P3) is solved on the edges of n's path nearest the CP, for speed
@@ -367,17 +368,22 @@ class _Planner:
                 self.stages[s].pos[m] = q
 
 
-@register_method("pmtp")
-def plan_pmtp(instance: Instance, *, tsp_time_limit: float | None = None) -> tuple[StagePlan, dict[str, Any]]:
+@dataclass(frozen=True)
+class PmtpOptions(Options):
+    """Options of PMTP."""
+
+    tsp_time_limit: float | None = option(
+        None, "time limit of every exact TSP solve (s); none: until proven optimal", above=0)
+
+
+def plan_pmtp(instance: Instance, options: PmtpOptions | None = None, /,
+              **overrides: Any) -> tuple[StagePlan, dict[str, Any]]:
     """Plan with PMTP (Algorithm 2); returns the stage plan and what it did.
 
-    Parameters
-    ----------
-    instance
-        The CP instance; the assignment is by region (eq. 18).
-    tsp_time_limit
-        Time limit of every exact TSP solve (``None``: until proven optimal).
+    The assignment is by region (eq. 18); ``options`` (or ``overrides``) are
+    :class:`PmtpOptions`.
     """
+    tsp_time_limit = PmtpOptions.build(options, **overrides).tsp_time_limit
     lb = lower_bound(instance, time_limit=tsp_time_limit)
     tours = [list(u.tour) for u in lb.per_uav]
     planner = _Planner(instance, tours, lb.slowest)
@@ -399,3 +405,16 @@ def plan_pmtp(instance: Instance, *, tsp_time_limit: float | None = None) -> tup
     for key in ("matched", "joined", "inserted"):
         info[key] = {str(k): v for k, v in info[key].items()}
     return out, info
+
+
+@register
+class Pmtp(PlannerMethod):
+    """PMTP as a method: its stage plan, verified."""
+
+    name = "pmtp"
+    summary = "PMTP, the paper's point-matching planner (Algorithm 2)"
+    options_type = PmtpOptions
+    makes_stage_plan = True
+
+    def plan(self, instance: Instance, options: PmtpOptions, progress: Progress):
+        return plan_pmtp(instance, options)

@@ -61,12 +61,13 @@ from typing import Any
 
 import numpy as np
 
-from heuristics.base import PlanningError, register_method
+from heuristics.base import PlannerMethod, PlanningError
 from heuristics.tsp import solve_tsp
 from seamless.instance import Instance
+from seamless.method import Options, Progress, option, register
 from seamless.plan import Collection, Plan, Trajectory
 
-__all__ = ["plan_ttp", "relay_fractions", "SPACINGS"]
+__all__ = ["TtpOptions", "Ttp", "plan_ttp", "relay_fractions", "SPACINGS"]
 
 SPACINGS = ("auto", "even", "ranges")
 NEAR_FACTOR = 1.5  # rho = NEAR_FACTOR d_safe / smallest gap: hops of at least 1.5 d_safe outside the disk
@@ -142,21 +143,28 @@ def _circle_params(a: np.ndarray, b: np.ndarray, rho: float) -> list[float]:
     return [s for s in ((-B - sq) / (2 * A), (-B + sq) / (2 * A)) if 1e-12 < s < 1 - 1e-12]
 
 
-@register_method("ttp")
-def plan_ttp(
-    instance: Instance,
-    *,
-    collector: int | None = None,
-    spacing: str = "auto",
-    start: int | None = None,
-    time_limit: float | None = None,
-) -> tuple[Plan, dict[str, Any]]:
+@dataclass(frozen=True)
+class TtpOptions(Options):
+    """Options of TTP (module docstring)."""
+
+    collector: int | None = option(None, "the collecting UAV (default M-1, the outermost)", low=0)
+    spacing: str = option("auto", "where the relays sit on the segment BS - collector (heuristics/README.md)",
+                          choices=SPACINGS)
+    start: int | None = option(None, "the CP the tour starts at (default the first of the tour)", low=0)
+    tsp_time_limit: float | None = option(
+        None, "time limit of every exact TSP solve (s); none: until proven optimal", above=0)
+
+
+def plan_ttp(instance: Instance, options: TtpOptions | None = None, /,
+             **overrides: Any) -> tuple[Plan, dict[str, Any]]:
     """Plan TTP: one UAV collects along an exact TSP tour, the others relay.
 
     Parameters
     ----------
     instance
         The CP instance.
+    options, overrides
+        :class:`TtpOptions`:
     collector
         The collecting UAV (default ``M-1``). The relays are the other UAVs in
         index order, the chain running BS - relays - collector.
@@ -165,7 +173,7 @@ def plan_ttp(
     start
         The CP the tour starts (and the plan begins) at; default the first CP
         of the tour (CP 0), or the first of the tour outside the near-BS disk.
-    time_limit
+    tsp_time_limit
         Passed to :func:`~heuristics.tsp.solve_tsp`.
 
     Returns
@@ -175,6 +183,8 @@ def plan_ttp(
         length and bound, the spacing, the fractions, the near-BS radius, the
         number of near-BS passages and the waiting time added.
     """
+    o = TtpOptions.build(options, **overrides)
+    collector, spacing, start = o.collector, o.spacing, o.start
     M, K = instance.num_uavs, instance.num_cps
     if K == 0:
         raise PlanningError("ttp: the instance has no CP")
@@ -201,7 +211,7 @@ def plan_ttp(
     else:
         rho = 0.0
 
-    tour = solve_tsp(points=xy, time_limit=time_limit)
+    tour = solve_tsp(points=xy, time_limit=o.tsp_time_limit)
     order = list(tour.order)
     if start is not None:
         if not 0 <= start < K:
@@ -347,3 +357,15 @@ def plan_ttp(
         "completion_time": float(T),
     }
     return plan, info
+
+
+@register
+class Ttp(PlannerMethod):
+    """TTP as a method."""
+
+    name = "ttp"
+    summary = "TTP, the paper's traversal baseline: one UAV collects along a TSP tour, the others relay"
+    options_type = TtpOptions
+
+    def plan(self, instance: Instance, options: TtpOptions, progress: Progress):
+        return plan_ttp(instance, options)

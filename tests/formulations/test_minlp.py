@@ -9,7 +9,8 @@ import pytest
 
 pytest.importorskip("casadi")
 
-from formulations.minlp import build_minlp, range_big_m, solve_minlp  # noqa: E402
+from formulations.minlp import solve_minlp  # noqa: E402
+from formulations.minlp_model import build_minlp, range_big_m  # noqa: E402
 from formulations.solve import solve_stage_milp  # noqa: E402
 from heuristics.base import run_method  # noqa: E402
 from seamless.errors import InputError  # noqa: E402
@@ -82,20 +83,23 @@ def test_minlp_optimum_lies_in_the_milp_interval(k, m, seed):
 def test_time_limited_run_returns_a_status():
     inst = generate_instance(5, 2, 3)  # B-BB needs about a minute here
     res = solve_minlp(inst, time_limit=0.5)
-    assert res.status in ("feasible", "no_plan", "optimal")
+    assert res.status in ("feasible", "optimal")  # PMTP's verified plan is a candidate: never no_plan
     assert res.runs[0].status in ("LIMIT_EXCEEDED", "SUCCESS")
     if res.status != "optimal":
-        assert res.lower_bound is None
-    if res.plan is not None:
-        assert verify(inst, res.plan).feasible
+        assert res.runs[0].bound is None  # Bonmin's unproven bound is never used ...
+        assert res.lower_bound == res.t_low  # ... but T_low, certified for region plans, is
+    assert res.plan is not None and verify(inst, res.plan).feasible
     assert res.wall_s < 60
 
 
 def test_solver_failure_is_a_status_not_an_exception():
     inst = hand([((200, 0), 5.0, 0)], 1)
     res = solve_minlp(inst, solver_options={"no_such_bonmin_option": 1})
-    assert res.status == "error" and res.upper_bound is None and res.lower_bound is None
+    assert res.runs[0].status in ("exception", "crashed") and res.runs[0].bound is None
+    assert res.runs[0].objective is None and res.plan_source == "pmtp"  # what is known still stands
     assert any("no_such_bonmin_option" in n for n in res.notes)
+    alone = solve_minlp(inst, solver_options={"no_such_bonmin_option": 1}, heuristics=(), assignment="joint")
+    assert alone.status == "error" and alone.upper_bound is None and alone.lower_bound is None
 
 
 def test_warm_start_is_used_and_never_beaten_by_much():

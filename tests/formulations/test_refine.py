@@ -7,7 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from formulations.refine import RANGE_MARGIN, SPEED_EPS, build_model, refine
+from formulations.refine import RANGE_MARGIN, SPEED_EPS, refine
+from formulations.refine_model import build_model
 from heuristics.base import run_method
 from seamless.build import build_instance
 from seamless.errors import InputError
@@ -263,7 +264,7 @@ def test_model_sizes():
 
 def test_hand_coded_derivatives_match_finite_differences(pmtp_plans):
     # the cyipopt backend's Jacobian and Lagrangian Hessian, against central differences
-    from formulations.refine import _HandCodedRows
+    from formulations.refine_backends import _HandCodedRows
 
     inst, plan = pmtp_plans[3]
     model = build_model(inst, plan, keep_d_safe=True)

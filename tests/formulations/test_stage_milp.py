@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import pytest
 
-from formulations.solve import OPTIMAL_GAP, solve_milp, solve_stage_milp
+from formulations.milp_solve import solve_milp
+from formulations.results import OPTIMAL_GAP
+from formulations.solve import solve_stage_milp
 from formulations.stage_milp import MilpOptions, build_stage_milp
 from heuristics.base import run_method
 from heuristics.bound import lower_bound

@@ -16,7 +16,8 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from formulations.solve import lp_relaxation_bound, solve_milp, solve_stage_milp
+from formulations.milp_solve import lp_relaxation_bound, solve_milp
+from formulations.solve import solve_stage_milp
 from formulations.stage_milp import (MilpOptions, hover_conflict_bound, hover_sync_groups, joint_partition_bounds,
                                      relay_cannot_join, stage_groups)
 from heuristics.bound import lower_bound

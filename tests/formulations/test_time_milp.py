@@ -13,17 +13,9 @@ import numpy as np
 import pytest
 
 from formulations.solve import solve_stage_milp
-from formulations.time_milp import (
-    SPEED_MARGIN,
-    GridPlan,
-    TimeMilpOptions,
-    _separation_breaks,
-    grid_from_stage_plan,
-    hover_steps,
-    retime,
-    solve_time_milp,
-    subdivide,
-)
+from formulations.time_grid import SPEED_MARGIN, GridPlan, grid_from_stage_plan, hover_steps, retime, separation_breaks, subdivide
+from formulations.time_milp import TimeMilpOptions
+from formulations.time_solve import solve_time_milp
 from seamless.cli import main
 from seamless.errors import InputError
 from seamless.generate import generate_instance
@@ -175,7 +167,7 @@ def test_separation_check_along_a_step():
     # two UAVs swap places through the same point: 0 m apart at mid-step, far apart at both knots
     q = np.array([[[100.0, 0.0], [-100.0, 0.0]], [[-100.0, 0.0], [100.0, 0.0]]])
     g = GridPlan(q=q, collect=np.array([[-1, -1]]), trees=None, dt=10.0, source="hand")
-    assert _separation_breaks(inst, g) == {(0, 1, 0)}
+    assert separation_breaks(inst, g) == {(0, 1, 0)}
 
 
 def test_d_safe_rows_keep_plans_verified():

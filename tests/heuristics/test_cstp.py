@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 
+from seamless.errors import InputError
 from heuristics.base import PlanningError, chain_tree, run_method
 from heuristics.cstp import _bad_pairs, _Placer, _via, cstp_sequence, plan_cstp
 from seamless.build import build_instance
@@ -180,7 +181,7 @@ def test_options():
     sp, info = plan_cstp(inst, passes=1)
     assert len(info["pass_times"]) == 1
     assert verify(inst, sp).feasible
-    with pytest.raises(PlanningError):
+    with pytest.raises(InputError, match="passes"):  # a bad option, refused before planning
         plan_cstp(inst, passes=0)
 
 

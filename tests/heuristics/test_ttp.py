@@ -9,6 +9,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from seamless.errors import InputError
 from heuristics.base import PlanningError, run_method
 from heuristics.ttp import plan_ttp, relay_fractions
 from seamless.build import build_instance
@@ -172,7 +173,7 @@ def test_spacing_even_and_ranges():
     f_even, used = relay_fractions(inst, "auto")
     f_rng, _ = relay_fractions(inst, "ranges")
     assert used == "even" and np.allclose(f_even, f_rng) and np.allclose(f_even, [1 / 3, 2 / 3])
-    with pytest.raises(PlanningError, match="unknown spacing"):
+    with pytest.raises(InputError, match="spacing"):  # a bad option, refused before planning
         plan_ttp(inst, spacing="odd")
 
 
