@@ -84,7 +84,8 @@ class MilpOptions(StageMilpOptions):
     @classmethod
     def of(cls, options: StageMilpOptions, **derived) -> "MilpOptions":
         """The build options of one variant from the solve's options."""
-        return cls(**({s.name: getattr(options, s.name) for s in options.specs()} | derived))
+        names = {s.name for s in cls.specs()}
+        return cls(**({s.name: getattr(options, s.name) for s in options.specs() if s.name in names} | derived))
 
     @property
     def shrink(self) -> float:
