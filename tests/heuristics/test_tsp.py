@@ -14,7 +14,9 @@ from heuristics.tsp import DP_AUTO_MAX_FREE, DP_MAX_FREE, TourResult, path_lengt
 from heuristics.tsplib import euc_2d_matrix, load_tsplib
 from seamless.errors import InputError, UnreadableInput
 
-TSPLIB = Path(__file__).resolve().parents[2].parent / "shared" / "tsplib"
+# Public TSPLIB instances kept in the repository, with their proven optima
+# (EUC_2D lengths); source and citation in tests/data/README.md.
+TSPLIB = Path(__file__).resolve().parents[1] / "data"
 TSPLIB_OPTIMA = {"eil51": 426, "berlin52": 7542, "st70": 675}
 
 
@@ -211,8 +213,7 @@ def test_dp_and_ilp_agree_beyond_brute_force():
 
 def _tsplib_file(name: str) -> Path:
     path = TSPLIB / f"{name}.tsp"
-    if not path.is_file():
-        pytest.skip(f"TSPLIB instance {path} not present (expected in <repo>/../shared/tsplib)")
+    assert path.is_file(), f"TSPLIB instance {path} is missing from tests/data/"
     return path
 
 
