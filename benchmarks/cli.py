@@ -25,7 +25,8 @@ register("reproduce", "reproduce the paper's simulation (section IV) into result
 # -- seamless bench -----------------------------------------------------------------------------
 def _add_bench(p: argparse.ArgumentParser) -> None:
     p.add_argument("config", help="benchmark config (TOML or YAML), e.g. benchmarks/configs/default.toml")
-    p.add_argument("--out", help="results folder (default results/bench/NAME)")
+    p.add_argument("--out", help="results folder (default out/bench/NAME; the committed results are "
+                                 "results/bench/NAME: give that to update them)")
     p.add_argument("--workers", type=int, default=2, help="workers of the local Dask cluster (default 2)")
     p.add_argument("--scheduler", help="address of a running Dask scheduler to use instead of a local cluster")
     p.add_argument("--rerun-failed", action="store_true", help="redo tasks whose stored row failed")
@@ -34,7 +35,6 @@ def _add_bench(p: argparse.ArgumentParser) -> None:
 
 
 def _run_bench(args: argparse.Namespace) -> int:
-    import json
     import shlex
     import sys
     from pathlib import Path
@@ -46,13 +46,22 @@ def _run_bench(args: argparse.Namespace) -> int:
     cfg = load_config(args.config)
     if args.workers < 1:
         raise InputError("--workers", args.workers, "at least one worker is needed")
-    out = Path(args.out) if args.out else Path("results/bench") / cfg.name
-    out.mkdir(parents=True, exist_ok=True)
+    out = Path(args.out) if args.out else Path("out/bench") / cfg.name
+    if out.exists() and not out.is_dir():
+        raise InputError("--out", str(out), "is a file, not a folder")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError("--out", str(out), f"cannot make the folder: {exc.strerror or exc}") from None
+    print(f"{cfg.name}: results go to {out}" + ("" if args.out else
+          f" (the default; --out results/bench/{cfg.name} updates the committed results)"), file=sys.stderr)
     command = "seamless bench " + " ".join(shlex.quote(a) for a in sys.argv[2:]) if len(sys.argv) > 2 \
         else f"seamless bench {args.config}"
     meta = {"name": cfg.name, "description": cfg.description, "config": str(args.config), "command": command,
             "reference": cfg.report.reference, "shift": cfg.report.shift, "target": cfg.report.target}
-    (out / "run.json").write_text(json.dumps(meta, indent=2) + "\n")
+    from seamless.jsonio import write_json
+
+    write_json(meta, out / "run.json")
     s = run_bench(cfg, out, workers=args.workers, scheduler=args.scheduler, rerun_failed=args.rerun_failed,
                   progress=not args.no_progress)
     print(f"{cfg.name}: {s.total} tasks, {s.skipped} already done, {s.ran} run now "
@@ -64,11 +73,18 @@ def _run_bench(args: argparse.Namespace) -> int:
 
 
 def _report(out) -> object:
-    import json
-
     from benchmarks.report import write_report
+    from seamless.errors import InputError
+    from seamless.jsonio import mapping, read_json
 
-    meta = json.loads((out / "run.json").read_text())
+    if not out.is_dir():
+        raise InputError("out", str(out), "no such results folder")
+    if not (out / "run.json").is_file():
+        raise InputError("out", str(out), "not a results folder of seamless bench (no run.json)")
+    meta = mapping(read_json(out / "run.json"), "run.json")
+    for key in ("name", "description", "command", "reference", "shift", "target"):
+        if key not in meta:
+            raise InputError(f"run.json.{key}", None, f"required field is missing in {out / 'run.json'}")
     return write_report(out, name=meta["name"], description=meta["description"], command=meta["command"],
                         reference=meta["reference"], shift=meta["shift"], target=meta["target"])
 

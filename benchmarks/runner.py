@@ -10,6 +10,7 @@ written by this process as tasks finish (:class:`benchmarks.store.ResultStore`).
 
 from __future__ import annotations
 
+import signal
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -76,19 +77,27 @@ def run_bench(config: BenchConfig, out: str | Path, *, workers: int = 2, schedul
     """
     from dask.distributed import Client, LocalCluster, as_completed
 
+    from seamless.errors import InputError
+
     store = ResultStore(out)
     tasks, todo = plan_run(config, store, rerun_failed)
     failed = timeouts = 0
     if todo:
         if scheduler is not None:
-            client, cluster = Client(scheduler), None
+            try:
+                client, cluster = Client(scheduler, timeout="10s"), None
+            except (OSError, TimeoutError, ValueError) as exc:
+                raise InputError("--scheduler", scheduler, f"no Dask scheduler answers there ({exc})") from None
         else:
             if workers < 1:
-                from seamless.errors import InputError
-
                 raise InputError("workers", workers, "at least one worker is needed")
-            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                   dashboard_address=None, silence_logs=40)
+            # the workers ignore Ctrl-C (they inherit it): only this process hears it, and stops the run once
+            old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+            try:
+                cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                       dashboard_address=None, silence_logs=40)
+            finally:
+                signal.signal(signal.SIGINT, old)
             client = Client(cluster)
         bar = _bar(len(todo), progress)
         bar.set_postfix_str(f"failed 0, timeout 0, skipped {len(tasks) - len(todo)} finished")
@@ -106,6 +115,9 @@ def run_bench(config: BenchConfig, out: str | Path, *, workers: int = 2, schedul
                 bar.set_postfix_str(f"failed {failed}, timeout {timeouts}")
                 if on_row is not None:
                     on_row(row)
+        except KeyboardInterrupt:
+            store.export(t.key for t in tasks)  # what finished is kept, and a rerun resumes from it
+            raise
         finally:
             bar.close()
             client.close()

@@ -79,7 +79,7 @@ class ResultStore:
         if keys is not None:
             wanted = set(keys)
             df = df[df["key"].isin(wanted)]
-        df = df.sort_values(["family", "instance", "label", "repetition"], kind="stable").reset_index(drop=True)
+        df = df.sort_values(["family", "instance", "label", "repetition", "key"]).reset_index(drop=True)
         for name, write in (("results.parquet", lambda p: df.to_parquet(p, index=False)),
                             ("results.csv", lambda p: df.drop(columns=["trace", "recipe"]).to_csv(p, index=False))):
             tmp = self.out / f".{name}.tmp"

@@ -91,6 +91,16 @@ class FileProgress(Progress):
             os.replace(tmp, self.path)
 
 
+def _plan_facts(out) -> dict[str, Any]:
+    """What a row records of a method's verified plan: how its time splits, its margins, its stages."""
+    if out.plan is None:
+        return {}
+    times = out.times
+    return {"hover_time": times.hover_time, "flight_time": times.flight_time,
+            "margins": json.dumps(dict(out.report.margins.__dict__)),
+            "num_stages": None if out.stage_plan is None else len(out.stage_plan.stages)}
+
+
 def execute(task: Mapping[str, Any], progress_path: str | None = None) -> dict[str, Any]:
     """Run one task in this process and return its row (never raises for a method's failure).
 
@@ -108,7 +118,9 @@ def execute(task: Mapping[str, Any], progress_path: str | None = None) -> dict[s
         recipe = dict(task["recipe"])
         name = recipe.pop("name", None)
         inst = make_instance(recipe, name)
-        row.update(K=inst.num_cps, M=inst.num_uavs)
+        row.update(K=inst.num_cps, M=inst.num_uavs,
+                   instance_facts=json.dumps({k: v for k, v in (inst.source or {}).items() if k != "params"},
+                                             sort_keys=True, default=str))
         method = get_method(task["method"])
         options = method.options_type.from_mapping(task["options"], "options", bench=True)
         options = method.task_options(options, float(task["time_limit"]))
@@ -117,7 +129,7 @@ def execute(task: Mapping[str, Any], progress_path: str | None = None) -> dict[s
         out = method.solve(inst, options, progress)
         row.update(status=out.status, solver_status=out.solver_status, completion_time=out.completion_time,
                    lower_bound=out.lower_bound, upper_bound=out.upper_bound, gap=out.gap, nodes=out.nodes,
-                   error=out.error, extra=json.dumps(dict(out.info), default=str))
+                   error=out.error, extra=json.dumps(dict(out.info), default=str), **_plan_facts(out))
     except Exception as exc:  # noqa: BLE001 - a method's crash is a failed row, with its traceback
         row.update(status="failed", solver_status="exception", error=f"{type(exc).__name__}: {exc}",
                    extra=json.dumps({"traceback": traceback.format_exc(limit=8)}))
@@ -167,8 +179,9 @@ class _Child:
         read_fd, write_fd = os.pipe()
         self.stderr_path = os.path.join(tmp, f"child-{os.getpid()}-{time.monotonic_ns()}.stderr")
         self._err = open(self.stderr_path, "w")
+        env = dict(os.environ, TMPDIR=tmp)  # whatever a task leaves in its temp files goes with this folder
         self.proc = subprocess.Popen(
-            [sys.executable, "-m", "benchmarks.worker", "--serve", str(write_fd)], stdin=subprocess.PIPE,
+            [sys.executable, "-m", "benchmarks.worker", "--serve", str(write_fd)], stdin=subprocess.PIPE, env=env,
             stdout=subprocess.DEVNULL, stderr=self._err, pass_fds=(write_fd,), start_new_session=True, text=True,
             preexec_fn=_die_with_parent if sys.platform.startswith("linux") else None)
         os.close(write_fd)
@@ -201,13 +214,41 @@ class _Child:
 
 
 _CHILD: _Child | None = None
-_TMP = tempfile.mkdtemp(prefix="seamless-worker-")
+_TMP: str | None = None
+_PREFIX = "seamless-worker-"
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def _tmp() -> str:
+    """This worker's temporary folder (made on first use, removed at exit); stale ones of dead workers go."""
+    global _TMP
+    if _TMP is None:
+        import atexit
+        import shutil
+
+        root = Path(tempfile.gettempdir())
+        for old in root.glob(f"{_PREFIX}*"):
+            pid = old.name[len(_PREFIX):].split("-")[0]
+            if pid.isdigit() and not _pid_alive(int(pid)):
+                shutil.rmtree(old, ignore_errors=True)
+        _TMP = tempfile.mkdtemp(prefix=f"{_PREFIX}{os.getpid()}-")
+        atexit.register(shutil.rmtree, _TMP, True)
+    return _TMP
 
 
 def _child() -> _Child:
     global _CHILD
     if _CHILD is None or not _CHILD.alive():
-        _CHILD = _Child(_TMP)
+        _CHILD = _Child(_tmp())
     return _CHILD
 
 
@@ -216,7 +257,7 @@ def run_task(task: Mapping[str, Any], hard_limit_s: float | None = None) -> dict
     global _CHILD
     limit = hard_limit(task["time_limit"]) if hard_limit_s is None else hard_limit_s
     t0 = time.perf_counter()
-    with tempfile.TemporaryDirectory(prefix=f"seamless-task-{task['key']}-") as tmp:
+    with tempfile.TemporaryDirectory(prefix=f"task-{task['key']}-", dir=_tmp()) as tmp:
         tp, op, pp = (os.path.join(tmp, n) for n in ("task.json", "row.json", "progress.json"))
         Path(tp).write_text(json.dumps(dict(task), default=str))
         child = _child()

@@ -19,7 +19,7 @@ from seamless.errors import InputError
 
 __all__ = ["main", "register"]
 
-EXIT_OK, EXIT_INFEASIBLE, EXIT_INPUT = 0, 1, 2
+EXIT_OK, EXIT_INFEASIBLE, EXIT_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
 # Subcommands other modules add: name -> (add_arguments, run). Kept here so that
 # the core does not import the planners; heuristics and formulations register.
@@ -201,6 +201,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except InputError as exc:
         print(f"seamless {args.command}: error: {exc}", file=sys.stderr)
         return EXIT_INPUT
+    except KeyboardInterrupt:
+        print(f"seamless {args.command}: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
 
 
 if __name__ == "__main__":
