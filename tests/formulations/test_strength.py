@@ -18,8 +18,9 @@ import pytest
 
 from formulations.milp_solve import lp_relaxation_bound, solve_milp
 from formulations.solve import solve_stage_milp
-from formulations.stage_milp import (MilpOptions, hover_conflict_bound, hover_sync_groups, joint_partition_bounds,
-                                     relay_cannot_join, stage_groups)
+from formulations.stage_cuts import (hover_conflict_bound, hover_sync_groups, joint_partition_bounds, relay_cannot_join,
+                                     stage_groups)
+from formulations.stage_milp import MilpOptions
 from heuristics.bound import lower_bound
 from seamless.generate import generate_instance
 
