@@ -252,8 +252,28 @@ def flight_covers_every_uav(sm: StageModel) -> None:
     m_.flight = pyo.Constraint(m_.U, m_.S, m_.L, rule=rule)
 
 
-def _node(sm: StageModel, i: int, s: int, c: int):
-    return float(sm.instance.bs[c]) if i == 0 else sm.model.q[i - 1, s, c]
+def node_coordinate(model: pyo.ConcreteModel, instance: Instance, i: int, t: int, c: int):
+    """Coordinate ``c`` of node ``i`` (0 the BS, ``m + 1`` UAV ``m``) at slot or knot ``t``: a number or ``q``."""
+    return float(instance.bs[c]) if i == 0 else model.q[i - 1, t, c]
+
+
+def along(model: pyo.ConcreteModel, instance: Instance, u: np.ndarray, i: int, j: int, t: int):
+    """``u . (q_i - q_j)`` at slot or knot ``t``, a linear expression (node 0 the BS)."""
+    return sum(float(u[c]) * (node_coordinate(model, instance, i, t, c) - node_coordinate(model, instance, j, t, c))
+               for c in range(2))
+
+
+def range_big_m(u: np.ndarray, i: int, box: tuple[np.ndarray, np.ndarray], bs: np.ndarray) -> float:
+    """The exact maximum of ``u . (q_i - q_j)`` over positions in the box (node ``i = 0`` the BS).
+
+    For two UAVs :math:`\sum_c |u_c| (hi_c - lo_c)`; for the BS
+    :math:`\max_{q \in B} u \cdot (q_0 - q)`. Both MILPs' range rows take it, less
+    the range, as their big-M: it is attained, so no smaller constant is valid.
+    """
+    lo, hi = box
+    if i == 0:
+        return float(sum(max(u[d] * (bs[d] - lo[d]), u[d] * (bs[d] - hi[d])) for d in range(2)))
+    return float(abs(u[0]) * (hi[0] - lo[0]) + abs(u[1]) * (hi[1] - lo[1]))
 
 
 def edge_in_range_at_both_ends(sm: StageModel) -> None:
@@ -271,22 +291,14 @@ def edge_in_range_at_both_ends(sm: StageModel) -> None:
     c = sm.options.shrink
     lo, hi = sm.box
     bs = np.asarray(inst.bs, float)
-    span = hi - lo
-
-    def big_m(i: int, l: int) -> float:
-        u = U[l]
-        if i == 0:  # u . (q_0 - q_j): the BS is node i
-            return float(sum(max(u[d] * (bs[d] - lo[d]), u[d] * (bs[d] - hi[d])) for d in range(2)))
-        return float(abs(u[0]) * span[0] + abs(u[1]) * span[1])
-
-    diag = float(np.hypot(*span))
+    diag = float(np.hypot(*(hi - lo)))
     naive = sm.options.big_m == "naive"
     rows = []
     for (i, j) in sm.edges:
         r = inst.range_between(i, j)
         for l in range(len(U)):
             # naive: the diagonal bounds |u . (q_i - q_j)| over the box (the BS is in it), so it is valid
-            bm = diag if naive else big_m(i, l) - c * r
+            bm = diag if naive else range_big_m(U[l], i, sm.box, bs) - c * r
             if bm <= 0:
                 continue  # the box keeps this side in range anyway
             for s in range(S):
@@ -297,7 +309,7 @@ def edge_in_range_at_both_ends(sm: StageModel) -> None:
     def rule(_, n):
         i, j, l, s, t, rr, bm = rows[n]
         u = U[l]
-        lhs = u[0] * (_node(sm, i, t, 0) - _node(sm, j, t, 0)) + u[1] * (_node(sm, i, t, 1) - _node(sm, j, t, 1))
+        lhs = along(m_, inst, u, i, j, t)
         return lhs <= rr + bm * (1 - m_.a[(i, j), s])
 
     m_.in_range = pyo.Constraint(m_.R, rule=rule)

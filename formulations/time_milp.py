@@ -89,7 +89,7 @@ from pyomo.contrib.solver.common.results import TerminationCondition
 
 from formulations.milp_solve import tree_from
 from formulations.options import AssignmentOption, PolygonOption, SolveOptions
-from formulations.stage_milp import directions, position_box
+from formulations.stage_milp import along, directions, position_box, range_big_m
 from formulations.time_grid import ROW_MARGIN, SPEED_MARGIN, GridPlan, hover_steps
 from seamless.errors import InputError
 from seamless.highs import highs_threads
@@ -254,10 +254,6 @@ def step_within_speed(tm: TimeModel) -> None:
     )
 
 
-def _node(tm: TimeModel, i: int, t: int, c: int):
-    return float(tm.instance.bs[c]) if i == 0 else tm.model.q[i - 1, t, c]
-
-
 def edge_in_range_at_both_ends(tm: TimeModel) -> None:
     r"""An edge usable during step *n* is in range at knots *n* and *n+1* (eqs. 11, 19-20; Prop. 1).
 
@@ -270,25 +266,16 @@ def edge_in_range_at_both_ends(tm: TimeModel) -> None:
     where it is not positive. One ``b`` per knot serves both adjacent steps,
     halving the range rows against one set per step and end.
     """
-    m_, inst, N = tm.model, tm.instance, tm.num_steps
+    m_, inst = tm.model, tm.instance
     U = directions(tm.options.polygon)
     c = tm.options.shrink
-    lo, hi = tm.box
     bs = np.asarray(inst.bs, float)
-    span = hi - lo
-
-    def big_m(i: int, l: int) -> float:
-        u = U[l]
-        if i == 0:
-            return float(sum(max(u[d] * (bs[d] - lo[d]), u[d] * (bs[d] - hi[d])) for d in range(2)))
-        return float(abs(u[0]) * span[0] + abs(u[1]) * span[1])
-
     rows = []
     for (i, j) in tm.edges:
         r = inst.range_between(i, j)
         for l in range(len(U)):
             rr = c * r - ROW_MARGIN
-            bm = big_m(i, l) - rr
+            bm = range_big_m(U[l], i, tm.box, bs) - rr
             if bm > 0:
                 rows.append((i, j, l, rr, bm))
     m_.R = pyo.RangeSet(0, len(rows) - 1) if rows else pyo.Set(initialize=[])
@@ -296,7 +283,7 @@ def edge_in_range_at_both_ends(tm: TimeModel) -> None:
     def rule(_, nr, t):
         i, j, l, rr, bm = rows[nr]
         u = U[l]
-        lhs = u[0] * (_node(tm, i, t, 0) - _node(tm, j, t, 0)) + u[1] * (_node(tm, i, t, 1) - _node(tm, j, t, 1))
+        lhs = along(m_, inst, u, i, j, t)
         return lhs <= rr + bm * (1 - m_.b[(i, j), t])
 
     m_.in_range = pyo.Constraint(m_.R, m_.T, rule=rule)
