@@ -14,7 +14,8 @@ import json
 from pathlib import Path
 
 from seamless.cli import EXIT_OK, register
-from seamless.method import StderrProgress, add_option_flags, get_method, method_names, method_types, options_from_args
+from seamless.method import (StderrProgress, add_option_flags, flag_names, get_method, method_names, method_types,
+                             options_from_args)
 
 DEFAULT_FORMULATION = "stage-milp"
 
@@ -71,7 +72,8 @@ def _run_solve(args: argparse.Namespace) -> int:
                          "is not a stage plan")
     inst = load_instance(args.instance)
     progress = StderrProgress(args.formulation) if not args.quiet else None
-    res = method.run(inst, options, progress)
+    with flag_names(method):
+        res = method.run(inst, options, progress)
     if res.plan is not None:
         if args.out is not None:
             save_plan(res.plan, args.out)

@@ -264,7 +264,7 @@ def along(model: pyo.ConcreteModel, instance: Instance, u: np.ndarray, i: int, j
 
 
 def range_big_m(u: np.ndarray, i: int, box: tuple[np.ndarray, np.ndarray], bs: np.ndarray) -> float:
-    """The exact maximum of ``u . (q_i - q_j)`` over positions in the box (node ``i = 0`` the BS).
+    r"""The exact maximum of ``u . (q_i - q_j)`` over positions in the box (node ``i = 0`` the BS).
 
     For two UAVs :math:`\sum_c |u_c| (hi_c - lo_c)`; for the BS
     :math:`\max_{q \in B} u \cdot (q_0 - q)`. Both MILPs' range rows take it, less

@@ -12,7 +12,8 @@ import json
 from pathlib import Path
 
 from seamless.cli import EXIT_INFEASIBLE, EXIT_OK, register
-from seamless.method import StderrProgress, add_option_flags, get_method, method_names, method_types, options_from_args
+from seamless.method import (StderrProgress, add_option_flags, flag_names, get_method, method_names, method_types,
+                             options_from_args)
 
 
 def _add_plan(p: argparse.ArgumentParser) -> None:
@@ -40,7 +41,8 @@ def _run_plan(args: argparse.Namespace) -> int:
                          "continuous time); leave --stage-out out")
     inst = load_instance(args.instance)
     progress = StderrProgress(args.method) if not args.quiet else None
-    res = method.run(inst, options, progress)
+    with flag_names(method):
+        res = method.run(inst, options, progress)
     if res.plan is None:
         print(f"seamless plan: {res.error}")
         return EXIT_INFEASIBLE
@@ -86,7 +88,8 @@ def _run_bound(args: argparse.Namespace) -> int:
 
     method = get_method("bound", "bound")
     options = options_from_args(method, args)
-    res = method.run(load_instance(args.instance), options)
+    with flag_names(method):
+        res = method.run(load_instance(args.instance), options)
     info = res.info
     if args.json:
         print(json.dumps(dict(info), indent=2, default=str))

@@ -26,6 +26,7 @@ file that registers a method is all it takes to add one.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import importlib
 import json
@@ -54,6 +55,7 @@ __all__ = [
     "Progress",
     "StderrProgress",
     "add_option_flags",
+    "flag_names",
     "get_method",
     "load_methods",
     "method_names",
@@ -599,6 +601,22 @@ def add_option_flags(parser: argparse.ArgumentParser, methods: Sequence[type[Met
             else:
                 kw["metavar"] = spec.metavar or name.upper()
         group.add_argument(spec.flag, **kw)
+
+
+@contextlib.contextmanager
+def flag_names(method: type[Method] | Method):
+    """Inside the block, an :class:`InputError` that names one of ``method``'s options names its flag instead.
+
+    A method checks some values only against the instance (a step too short
+    for it, say); on the command line the user should read the flag they typed.
+    """
+    try:
+        yield
+    except InputError as exc:
+        spec = next((s for s in method.options_type.specs() if s.name == exc.field and s.cli), None)
+        if spec is None:
+            raise
+        raise InputError(spec.flag, exc.value, exc.reason) from None
 
 
 def options_from_args(method: type[Method] | Method, args: argparse.Namespace) -> Options:
