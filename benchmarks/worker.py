@@ -140,7 +140,8 @@ def execute(task: Mapping[str, Any], progress_path: str | None = None) -> dict[s
         out = method.solve(inst, options, progress)
         row.update(status=out.status, solver_status=out.solver_status, completion_time=out.completion_time,
                    lower_bound=out.lower_bound, upper_bound=out.upper_bound, gap=out.gap, nodes=out.nodes,
-                   error=out.error, extra=json.dumps(dict(out.info), default=str), **_plan_facts(out))
+                   error=out.error, extra=json.dumps(dict(out.info), default=str), plan_problem=out.plan_problem,
+                   bound_problem=out.bound_problem, **_plan_facts(out))
     except Exception as exc:  # noqa: BLE001 - a method's crash is a failed row, with its traceback
         row.update(status="failed", solver_status="exception", error=f"{type(exc).__name__}: {exc}",
                    extra=json.dumps({"traceback": traceback.format_exc(limit=8)}))

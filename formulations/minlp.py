@@ -450,4 +450,4 @@ class Minlp(Method):
     def solve(self, instance: Instance, options: MinlpOptions, progress: Progress) -> Outcome:
         res = solve_minlp(instance, options, progress=progress)
         progress.report(incumbent=res.upper_bound, bound=res.lower_bound, note="minlp: done")
-        return outcome_of(self.name, instance, res)
+        return outcome_of(self.name, instance, res, f"p2-{options.assignment}")

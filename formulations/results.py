@@ -265,13 +265,14 @@ def refined(instance: Instance, plan: StagePlan, notes: list[str], label: str) -
     return replace(res.stage_plan, method=label)
 
 
-def outcome_of(method: str, instance: Instance, res: SolveResult) -> Outcome:
+def outcome_of(method: str, instance: Instance, res: SolveResult, bound_problem: str | None) -> Outcome:
     """The :class:`~seamless.method.Outcome` of a :class:`SolveResult`.
 
     ``timeout`` when some solve stopped at a limit without closing the gap
     (with what it had: the incumbent and the bound); ``ok`` when every solve
     finished (the certified gap may still be positive: the two polygon
     variants need not meet); ``failed`` without a plan or a bound.
+    ``bound_problem`` names the problem whose optimum the lower bound bounds.
     """
     limited = any(any(w in str(r.status) for w in LIMIT_STOPS) for r in res.runs)
     if res.status in ("optimal", "infeasible"):
@@ -289,4 +290,4 @@ def outcome_of(method: str, instance: Instance, res: SolveResult) -> Outcome:
         report=res.report, completion_time=res.upper_bound, lower_bound=res.lower_bound, upper_bound=res.upper_bound,
         nodes=sum(nodes) if nodes else None, wall_s=res.wall_s,
         error=None if status != "failed" else "; ".join(res.notes) or res.status,
-        info=res.to_dict(), notes=tuple(res.notes))
+        info=res.to_dict(), notes=tuple(res.notes), bound_problem=bound_problem if res.lower_bound is not None else None)

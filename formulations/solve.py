@@ -151,4 +151,4 @@ class StageMilp(Method):
     def solve(self, instance: Instance, options: StageMilpOptions, progress: Progress) -> Outcome:
         res = solve_stage_milp(instance, options, progress=progress)
         progress.report(incumbent=res.upper_bound, bound=res.lower_bound, note="stage-milp: done")
-        return outcome_of(self.name, instance, res)
+        return outcome_of(self.name, instance, res, f"p2-{options.assignment}")

@@ -323,4 +323,4 @@ class TimeMilp(Method):
     def solve(self, instance: Instance, options: TimeMilpOptions, progress: Progress) -> Outcome:
         res = solve_time_milp(instance, options, progress=progress)
         progress.report(incumbent=res.upper_bound, bound=res.lower_bound, note="time-milp: done")
-        return outcome_of(self.name, instance, res)
+        return outcome_of(self.name, instance, res, "p1-region" if options.assignment == "region" else None)

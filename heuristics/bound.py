@@ -133,4 +133,5 @@ class TLow(Method):
         return Outcome(self.name, "ok" if lb.certified else "timeout",
                        "certified" if lb.certified else "uncertified",
                        lower_bound=lb.t_low if lb.certified else None, wall_s=time.perf_counter() - t0,
+                       bound_problem="p1-region" if lb.certified else None,
                        info={"t_low": lb.t_low, "tours_optimal": lb.tours_optimal, **lb.to_dict()})

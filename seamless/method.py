@@ -47,6 +47,8 @@ from seamless.errors import InputError
 __all__ = [
     "COMMANDS",
     "METHOD_PACKAGES",
+    "NARROWER",
+    "PROBLEMS",
     "STATUSES",
     "Method",
     "OptionSpec",
@@ -55,6 +57,7 @@ __all__ = [
     "Progress",
     "StderrProgress",
     "add_option_flags",
+    "bound_holds_for",
     "flag_names",
     "get_method",
     "load_methods",
@@ -62,6 +65,7 @@ __all__ = [
     "method_types",
     "option",
     "options_from_args",
+    "plan_counts_for",
     "register",
 ]
 
@@ -71,6 +75,23 @@ COMMANDS = ("plan", "solve", "bound")
 METHOD_PACKAGES = ("heuristics", "formulations")
 #: ``Outcome.status``: finished, stopped at a limit with what it had, or no result.
 STATUSES = ("ok", "timeout", "failed")
+#: The four problems (docs/model.md section 11), and for each the problems whose plans it allows:
+#: every plan of a narrower problem is a plan of a wider one, so a bound of the wider one holds for it.
+PROBLEMS = ("p1-joint", "p1-region", "p2-joint", "p2-region")
+NARROWER = {"p1-joint": PROBLEMS, "p1-region": ("p1-region", "p2-region"), "p2-joint": ("p2-joint", "p2-region"),
+            "p2-region": ("p2-region",)}
+
+
+def bound_holds_for(bound_problem: str, problem: str) -> bool:
+    """Whether a lower bound proven for ``bound_problem`` bounds ``problem``'s optimum (``problem`` is narrower)."""
+    return problem in NARROWER[bound_problem]
+
+
+def plan_counts_for(plan_problem: str, problem: str) -> bool:
+    """Whether a verified plan of ``plan_problem`` is a plan of ``problem`` (``problem`` is wider)."""
+    return plan_problem in NARROWER[problem]
+
+
 #: A lower bound may exceed a verified completion time by this much before it is a contradiction:
 #: the verifier accepts distances up to 1e-3 m beyond a range (1e-3 m / v_max of seconds) and the
 #: solvers meet their rows to their own tolerances.
@@ -391,6 +412,9 @@ class Outcome:
         Method-specific facts, JSON-serialisable.
     notes
         What the method wants a reader to know.
+    bound_problem
+        The problem (:data:`PROBLEMS`) whose optimum ``lower_bound`` bounds
+        (it then bounds every narrower one too: :func:`bound_holds_for`).
     """
 
     method: str
@@ -407,8 +431,13 @@ class Outcome:
     error: str | None = None
     info: Mapping[str, Any] = field(default_factory=dict)
     notes: tuple[str, ...] = ()
+    bound_problem: str | None = None
 
     def __post_init__(self) -> None:
+        if self.bound_problem is not None and self.bound_problem not in PROBLEMS:
+            raise ValueError(f"Outcome.bound_problem = {self.bound_problem!r}: expected one of {', '.join(PROBLEMS)}")
+        if self.lower_bound is not None and self.bound_problem is None:
+            raise ValueError(f"Outcome of {self.method}: a lower bound says which problem it bounds (bound_problem)")
         if self.status not in STATUSES:
             raise ValueError(f"Outcome.status = {self.status!r}: expected one of {', '.join(STATUSES)}")
         if self.status == "failed" and not self.error:
@@ -436,6 +465,13 @@ class Outcome:
         return max(0.0, (self.upper_bound - self.lower_bound) / self.upper_bound)
 
     @property
+    def plan_problem(self) -> str | None:
+        """The narrowest problem the verified plan belongs to: ``p2-*`` with a stage plan, else ``p1-*``."""
+        if self.plan is None:
+            return None
+        return ("p2-" if self.stage_plan is not None else "p1-") + self.plan.assignment
+
+    @property
     def times(self):
         """Completion, collecting and other time of the plan (:func:`seamless.plan.plan_times`)."""
         from seamless.plan import plan_times
@@ -446,7 +482,8 @@ class Outcome:
         """The outcome without its plans, JSON-serialisable."""
         return {"method": self.method, "status": self.status, "solver_status": self.solver_status,
                 "completion_time": self.completion_time, "lower_bound": self.lower_bound,
-                "upper_bound": self.upper_bound, "gap": self.gap, "nodes": self.nodes, "wall_s": self.wall_s,
+                "upper_bound": self.upper_bound, "gap": self.gap, "plan_problem": self.plan_problem,
+                "bound_problem": self.bound_problem, "nodes": self.nodes, "wall_s": self.wall_s,
                 "error": self.error, "notes": list(self.notes), "info": dict(self.info)}
 
 

@@ -39,7 +39,8 @@ class Probe(Method):
 
     def solve(self, instance, options, progress):
         progress.report(bound=float(options.level))
-        return Outcome(self.name, "ok", "probed", lower_bound=float(options.level), info={"mode": options.mode})
+        return Outcome(self.name, "ok", "probed", lower_bound=float(options.level), info={"mode": options.mode},
+                       bound_problem="p1-joint")
 
 
 @dataclass(frozen=True)
@@ -130,12 +131,14 @@ def test_a_flag_the_chosen_method_does_not_take_is_refused(probes, tmp_path, cap
 
 def test_outcomes_check_themselves():
     with pytest.raises(ValueError, match="lower bound"):
-        Outcome("x", "ok", lower_bound=10.0, upper_bound=9.0)
+        Outcome("x", "ok", lower_bound=10.0, upper_bound=9.0, bound_problem="p2-region")
     with pytest.raises(ValueError, match="says why"):
         Outcome("x", "failed")
     with pytest.raises(ValueError, match="verifier"):
         Outcome("x", "ok", plan=object(), completion_time=1.0)
-    assert Outcome("x", "ok", lower_bound=9.0, upper_bound=10.0).gap == pytest.approx(0.1)
+    with pytest.raises(ValueError, match="which problem"):
+        Outcome("x", "ok", lower_bound=9.0)
+    assert Outcome("x", "ok", lower_bound=9.0, upper_bound=10.0, bound_problem="p1-joint").gap == pytest.approx(0.1)
 
 
 def test_registry():
@@ -149,3 +152,13 @@ def test_registry():
     progress.report(incumbent=5.0, bound=1.0)
     progress(incumbent=6.0, bound=2.0)  # a worse incumbent is not kept; a better bound is
     assert (progress.incumbent, progress.bound) == (5.0, 2.0) and len(progress.trace) == 2
+
+
+def test_problems_and_which_bound_holds_for_which():
+    from seamless.method import bound_holds_for, plan_counts_for
+
+    assert all(bound_holds_for("p1-joint", p) for p in registry.PROBLEMS)  # the widest problem's bound holds everywhere
+    assert bound_holds_for("p1-region", "p2-region") and not bound_holds_for("p1-region", "p2-joint")
+    assert not bound_holds_for("p2-region", "p1-region")  # T_low-type bounds go down the inclusions, never up
+    assert plan_counts_for("p2-region", "p1-joint") and not plan_counts_for("p1-joint", "p2-region")
+    assert plan_counts_for("p2-joint", "p1-joint") and not plan_counts_for("p2-joint", "p1-region")
