@@ -95,7 +95,7 @@ def run_bench(config: BenchConfig, out: str | Path, *, workers: int = 2, schedul
             old = signal.signal(signal.SIGINT, signal.SIG_IGN)
             try:
                 cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                       dashboard_address=None, silence_logs=40)
+                                       dashboard_address=":0", silence_logs=40)
             finally:
                 signal.signal(signal.SIGINT, old)
             client = Client(cluster)

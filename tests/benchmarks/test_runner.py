@@ -164,7 +164,7 @@ def test_joins_an_existing_cluster(tmp_path):
     cfg = config_from_dict({"name": "s", "time_limit": 30,
                             "instances": [{"family": "g", "generator": "generate", "K": [3], "M": [1, 2]}],
                             "methods": [{"method": "pmtp"}]})
-    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=":0") as cluster:
         s = run_bench(cfg, tmp_path / "o", scheduler=cluster.scheduler_address, progress=False)
         assert len(cluster.workers) == 1  # the run neither closed nor resized the cluster it joined
     assert s.ran == 2 and set(s.results["status"]) == {"ok"}
