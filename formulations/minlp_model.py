@@ -1,4 +1,4 @@
-r"""The stage model of P2 as a convex MINLP with exact norms, solved by Bonmin (MODEL.md section 8).
+r"""The stage model of P2 as a convex MINLP with exact norms, solved by Bonmin (docs/model.md section 8).
 
 The same decisions and constraint families as the stage MILP
 (:mod:`formulations.stage_milp`), but every Euclidean norm is exact instead of
@@ -191,7 +191,7 @@ class MinlpModel:
 
 
 def add_variables(mm: MinlpModel) -> None:
-    """Decision variables (MODEL.md section 8), with the bounds of the MILP in scaled units."""
+    """Decision variables (docs/model.md section 8), with the bounds of the MILP in scaled units."""
     inst, S = mm.instance, mm.num_stages
     M = inst.num_uavs
     lo, hi = mm.box

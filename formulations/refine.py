@@ -1,4 +1,4 @@
-r"""Convex refinement of a stage plan's continuous part (MODEL.md sections 6 and 8).
+r"""Convex refinement of a stage plan's continuous part (docs/model.md sections 6 and 8).
 
 A stage plan (the paper's P2) makes discrete choices: the cyclic sequence of
 ``S`` stages and the ``(uav, cp)`` pairs each serves (hence every stage length
@@ -16,7 +16,7 @@ is the UAV positions ``q_{m,s}`` and the flight times ``f_s``:
         && \text{every } m, s \text{ (cyclic; eqs. 15, 21-22)} \\
     & \|q_{i,t} - q_{j,t}\| \le r_{ij},\ t \in \{s, s+1\}
         && \text{every edge } (i, j) \text{ of the tree of transition } s \\
-    & && \text{(eqs. 11-13, 19-20 with Proposition 1; MODEL.md section 6)}
+    & && \text{(eqs. 11-13, 19-20 with Proposition 1; docs/model.md section 6)}
 
 with node 0 the BS (fixed at ``q_0``), node ``m + 1`` UAV ``m``, ``r_ij =
 r_u2b`` on a BS edge and ``r_u2u`` otherwise. Every constraint is a second-order
@@ -86,7 +86,7 @@ CPs, ``(q_{i,s} - q_{j,s}) . u_{ij,s} >= d_safe + range_margin`` with
 ``(q_i - q_j) . u <= ||q_i - q_j||``, it implies the true separation at the
 stages, and the input positions satisfy it wherever they kept ``d_safe``.
 Two UAVs can still pass closer than ``d_safe`` *during* a transition
-(MODEL.md section 6); no option here models that. Every refined plan is
+(docs/model.md section 6); no option here models that. Every refined plan is
 therefore put through the verifier; its report is part of the result, and a
 plan that breaks ``d_safe`` (or anything else) says so there: the caller
 decides whether to repair it or not count it.
@@ -211,7 +211,7 @@ def refine(
     instance
         The CP instance.
     stage_plan
-        A stage plan with a spanning tree at every stage (MODEL.md section 6),
+        A stage plan with a spanning tree at every stage (docs/model.md section 6),
         e.g. ``run_method("pmtp", instance).stage_plan``. A served UAV's
         position is overwritten by its CP; other positions are the start point.
     backend

@@ -159,7 +159,7 @@ def _node_point(node: int, s: int, M: int) -> int:
 def _check_structure(instance: Instance, plan: StagePlan) -> None:
     """Raise :class:`InputError` for a stage plan that cannot be refined."""
     if not isinstance(plan, StagePlan):
-        raise InputError("stage_plan", type(plan).__name__, "expected a StagePlan (MODEL.md section 6)")
+        raise InputError("stage_plan", type(plan).__name__, "expected a StagePlan (docs/model.md section 6)")
     M, K = instance.num_uavs, instance.num_cps
     if not plan.stages:
         raise InputError("stages", (), "a stage plan needs at least one stage")
@@ -184,7 +184,7 @@ def _check_structure(instance: Instance, plan: StagePlan) -> None:
             raise InputError(
                 f"stages[{s}].tree", (),
                 f"no tree for the transition {s} -> {(s + 1) % len(plan.stages)}: refinement keeps "
-                "every transition's spanning tree fixed, so every stage needs one (MODEL.md section 6)",
+                "every transition's spanning tree fixed, so every stage needs one (docs/model.md section 6)",
             )
         edges = set()
         for i, j in st.tree:
@@ -219,7 +219,7 @@ def _spans(n: int, edges: set[tuple[int, int]]) -> bool:
 def served_positions(instance: Instance, plan: StagePlan) -> dict[tuple[int, int], np.ndarray]:
     """Fixed positions: ``q_{m,s} = p_k`` for every served ``(m, k)`` at stage ``s``.
 
-    The paper's eq. (26) with ``epsilon = 0`` (MODEL.md section 6). The model
+    The paper's eq. (26) with ``epsilon = 0`` (docs/model.md section 6). The model
     enforces it as equal lower and upper variable bounds, which Ipopt removes
     from the problem (``fixed_variable_treatment = make_parameter``).
 
@@ -237,7 +237,7 @@ def speed_limit(num_stages: int, num_uavs: int, eps: float) -> SpeedRows:
 
     Eq. (15) on the straight flight of transition ``s -> s+1``, with the
     synchronised arrival of eqs. (21)-(22): ``f_s`` bounds every UAV's
-    flight time (MODEL.md section 6). Written in the convex, smooth form
+    flight time (docs/model.md section 6). Written in the convex, smooth form
     ``(||d||^2 + eps^2) / f_s - f_s <= 0`` on ``f_s > 0`` (module docstring);
     in scaled units ``v_max = 1``. The smoothing ``eps`` (scaled) restricts
     the exact cone by at most ``eps``. A one-stage plan has no flight and
@@ -265,7 +265,7 @@ def tree_in_range(
     """Rows ``||q_{i,t} - q_{j,t}||^2 <= (r_ij - margin)^2`` for every tree edge, ``t = s, s+1``.
 
     The backhaul of eqs. (11)-(13), discretised as in eqs. (19)-(20): by
-    Proposition 1 (MODEL.md section 6) a transition keeps the backhaul at
+    Proposition 1 (docs/model.md section 6) a transition keeps the backhaul at
     every instant when its tree's edges are in range at both of its ends.
     Node 0 is the BS (the origin), node ``m + 1`` UAV ``m``; ``r_ij`` is
     ``r_u2b`` on a BS edge, ``r_u2u`` otherwise, shrunk by ``margin`` (m).

@@ -1,4 +1,4 @@
-r"""The stage MILP of problem P2 (MODEL.md section 8), in Pyomo.
+r"""The stage MILP of problem P2 (docs/model.md section 8), in Pyomo.
 
 Sets: UAVs :math:`m \in \mathcal U = \{0..M-1\}`, nodes :math:`i \in \{0..M\}`
 (0 is the BS, :math:`m+1` is UAV :math:`m`), stage slots
@@ -133,7 +133,7 @@ def position_box(instance: Instance, d_safe: bool) -> tuple[np.ndarray, np.ndarr
 
 # ---------------------------------------------------------------------------
 def add_variables(sm: StageModel) -> None:
-    """Decision variables (MODEL.md section 8)."""
+    """Decision variables (docs/model.md section 8)."""
     m_, inst, S = sm.model, sm.instance, sm.num_stages
     M = inst.num_uavs
     lo, hi = sm.box

@@ -68,7 +68,7 @@ class GridPlan:
 
     def to_plan(self, instance: Instance, durations: np.ndarray | None = None,
                 method: str | None = None, assignment: str = "region") -> Plan:
-        """The timed plan (MODEL.md section 5); ``durations`` default ``dt`` per step."""
+        """The timed plan (docs/model.md section 5); ``durations`` default ``dt`` per step."""
         L, M = self.collect.shape if self.collect.size else (0, instance.num_uavs)
         d = np.full(L, self.dt) if durations is None else np.asarray(durations, float)
         t = np.concatenate([[0.0], np.cumsum(d)])

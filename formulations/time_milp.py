@@ -1,4 +1,4 @@
-r"""A time-indexed MILP of problem P1 (MODEL.md sections 5, 8; the paper's eqs. 7-16).
+r"""A time-indexed MILP of problem P1 (docs/model.md sections 5, 8; the paper's eqs. 7-16).
 
 P2 and every stage plan synchronise the UAVs: all wait while any collects and
 all fly together. P1 does not. This module discretises P1 in *time* instead:
@@ -56,7 +56,7 @@ below 1e-9 dt, far inside the verifier's 1e-6 s). So every integer-feasible
 point is a P1 plan with completion time :math:`\Delta \sum_n z_n`; its optimum
 is an **upper bound** on P1's optimum (for the chosen assignment), never a
 lower bound. The solver's dual bound bounds only this grid model, not P1. The
-one valid lower bound on P1 known here is ``T_low`` of eq. (28) (MODEL.md
+one valid lower bound on P1 known here is ``T_low`` of eq. (28) (docs/model.md
 section 7; it ignores the backhaul, so it holds for P1 in region mode): it is
 reported as ``lower_bound`` in region mode, and ``lower_bound`` is ``None`` in
 joint mode. :math:`d_{safe}` is modelled as a restriction as well (see
@@ -175,13 +175,13 @@ def add_variables(tm: TimeModel) -> None:
 
 
 def each_cp_collected_long_enough(tm: TimeModel) -> None:
-    r"""Every CP is collected for :math:`n_k` steps by one UAV (eqs. 7, 9; MODEL.md section 5, item 2).
+    r"""Every CP is collected for :math:`n_k` steps by one UAV (eqs. 7, 9; docs/model.md section 5, item 2).
 
     Region: :math:`\sum_n x_{o(k) k n} \ge n_k` for the owner :math:`o(k)`.
     Joint: :math:`\sum_m w_{mk} = 1`, :math:`x_{mkn} \le w_{mk}`,
     :math:`\sum_n x_{mkn} \ge n_k w_{mk}`, so the steps of one CP are all by
     one UAV. Steps need not be consecutive (a CP may be collected in several
-    intervals, MODEL.md section 5). A CP with :math:`T_k = 0` needs none.
+    intervals, docs/model.md section 5). A CP with :math:`T_k = 0` needs none.
     """
     m_, nk = tm.model, tm.n_k
     K = tm.instance.num_cps
@@ -212,7 +212,7 @@ def held_at_cp_while_collecting(tm: TimeModel) -> None:
     r"""A UAV that collects CP *k* during step *n* is at :math:`p_k` at both of its knots.
 
     Hence it stays there for the whole step (it moves linearly between the
-    knots), as MODEL.md section 5, item 2 requires. Written per UAV, knot end
+    knots), as docs/model.md section 5, item 2 requires. Written per UAV, knot end
     and coordinate with the collection binaries aggregated (at most one is 1):
     :math:`lo_c + \sum_k (p_{kc} - lo_c) x_{mkn} \le q_{mtc} \le hi_c - \sum_k (hi_c - p_{kc}) x_{mkn}`,
     exact when ``x`` is integral and never looser than one big-M row per CP.
@@ -241,7 +241,7 @@ def step_within_speed(tm: TimeModel) -> None:
     r"""Every step is at most :math:`V_{max}\,\Delta` long (eq. 15), by the inscribed J-gon.
 
     :math:`u_l \cdot (q_{m,n+1} - q_{mn}) \le \cos(\pi/J)\, V_{max} \Delta` for every
-    direction (MODEL.md section 8), times ``1 - SPEED_MARGIN``: it implies the exact norm bound.
+    direction (docs/model.md section 8), times ``1 - SPEED_MARGIN``: it implies the exact norm bound.
     """
     m_, inst = tm.model, tm.instance
     U = directions(tm.options.polygon)
@@ -296,7 +296,7 @@ def backhaul_tree_as_flow(tm: TimeModel) -> None:
 
     The BS sends ``M`` units, every UAV keeps one, an arc carries at most ``M``
     where its edge is usable. Some spanning tree of usable edges then exists,
-    which is all connectivity needs (MODEL.md section 8).
+    which is all connectivity needs (docs/model.md section 8).
     """
     m_, inst = tm.model, tm.instance
     M = inst.num_uavs
@@ -387,7 +387,7 @@ def break_symmetry(tm: TimeModel) -> None:
     - *Rotation*: the active steps ``0..L-1`` form a cycle (knot ``L`` is knot
       0); rotating them by whole steps keeps every row (positions, trees and
       collections move with their steps; a collection cut in two by the wrap
-      is allowed, MODEL.md section 5), so the CP ``k*`` with the longest hover
+      is allowed, docs/model.md section 5), so the CP ``k*`` with the longest hover
       may be collected during step 0.
     - *UAV labels* (``"joint"`` only): relabelling UAVs maps plans to plans of
       the same length, so UAV 0 may be that collector.

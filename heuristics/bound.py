@@ -1,4 +1,4 @@
-"""The paper's lower bound, eq. (28), certified (MODEL.md section 7).
+"""The paper's lower bound, eq. (28), certified (docs/model.md section 7).
 
 ``T_low = max_m T_m``, ``T_m = TSP_m / v_max + sum of hover over C_m``, where
 ``TSP_m`` is the shortest closed tour through the CPs of region ``m`` (zero for

@@ -1,4 +1,4 @@
-"""CSTP, the paper's second comparison method (section IV; MODEL.md section 9).
+"""CSTP, the paper's second comparison method (section IV; docs/model.md section 9).
 
     "CSTP uses multiple UAVs to collect data in different subregions through
     circular scanning. The CP serving sequence is determined by the angle
@@ -6,7 +6,7 @@
     is collecting data at the CP, the other UAVs are hovering in their
     subregions with maintained connectivity."
 
-The plan is a stage plan (MODEL.md section 6) with one stage per CP, in the
+The plan is a stage plan (docs/model.md section 6) with one stage per CP, in the
 order of :func:`cstp_sequence`. At the stage of CP ``k`` its region owner ``m``
 hovers at ``p_k``; every other UAV hovers at a position chosen so that the
 relay chain BS - 0 - 1 - ... - (M-1) (:func:`~heuristics.base.chain_tree`) is
@@ -54,7 +54,7 @@ position at the neighbouring stage, its ray placement, or one of a few points
 of its set around its chain neighbour) chosen to leave the fewest close pairs
 and then the shortest flights (``info["separation_fixes"]``). A transition
 that still has a close pair, which happens when the chain must swing around
-the BS (a BS amid the CPs), is split by motion-only stages (MODEL.md section
+the BS (a BS amid the CPs), is split by motion-only stages (docs/model.md section
 6 allows them): the next server is put midway in angle about the BS, the
 others around it, halving again up to ``via_depth`` times
 (``info["via_stages"]``). A sweep that cannot be made safe is discarded; if

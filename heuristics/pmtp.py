@@ -2,7 +2,7 @@
 
 The slowest UAV ``A`` (largest ``T_m^TSP``, eq. 28) keeps its exact TSP tour:
 its CPs, in tour order, are the first stages of a synchronised stage plan
-(MODEL.md section 6). Working outwards from ``A`` (``A-1``, ``A+1``, ``A-2``,
+(docs/model.md section 6). Working outwards from ``A`` (``A-1``, ``A+1``, ``A-2``,
 ``A+2``, ... as in Algorithm 2), every other UAV ``m`` is planned against its
 chain neighbour ``n`` (``m + 1`` inwards, ``m - 1`` outwards), whose position
 is fixed at every stage:

@@ -1,8 +1,8 @@
-"""Repair of ``d_safe`` broken mid-transition in a stage plan (MODEL.md section 8).
+"""Repair of ``d_safe`` broken mid-transition in a stage plan (docs/model.md section 8).
 
 Two UAVs flying straight in step can pass closer than ``d_safe`` although they
 are far enough apart at both stages: the verifier finds the instant ``t*`` and
-the pair. The repair splits that transition with a *motion-only* stage (MODEL.md
+the pair. The repair splits that transition with a *motion-only* stage (docs/model.md
 section 6): every UAV goes where it would be at ``t*``, the pair pushed apart
 along the line between them (which at the closest approach is perpendicular to
 their relative motion) to ``d_safe`` plus a margin; then, walking the

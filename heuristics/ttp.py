@@ -1,4 +1,4 @@
-"""TTP, the paper's first comparison method (section IV; MODEL.md section 9).
+"""TTP, the paper's first comparison method (section IV; docs/model.md section 9).
 
     "TTP uses one UAV to complete the data collection of all CPs with the TSP
     path. While the other UAVs, as relays, are always evenly distributed on the

@@ -1,4 +1,4 @@
-"""Convex refinement of stage plans (formulations/refine.py, MODEL.md section 8)."""
+"""Convex refinement of stage plans (formulations/refine.py, docs/model.md section 8)."""
 
 from __future__ import annotations
 
