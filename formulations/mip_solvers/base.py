@@ -13,8 +13,9 @@ Why MPS and not the LP format, which Pyomo writes twice as fast: CBC (the
 cbcbox build that ``mip`` 2.0 loads) misreads Pyomo's LP files. On 24 small
 stage models it returned 30 wrong answers from the LP file out of 48 runs
 (claimed optima far above the true ones, or solutions that were not the
-incumbent it reported) and none from the MPS file of the same models
-(``/work/scratch/backends/cbc_survey.txt`` in the session that wrote this).
+incumbent it reported) and none from the MPS file of the same models (the
+region and joint, lower and upper stage models of ``generate_instance(K, 2, s)``,
+K = 4-6, s = 0-1, with CBC's preprocessing on and off).
 
 Quirks of Pyomo's MPS writer that the readers handle, and why they are safe:
 the objective sense is written as an ``OBJSENSE`` section (``MAX`` for a

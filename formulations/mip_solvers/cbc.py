@@ -163,8 +163,9 @@ class CbcSolver(MipSolver):
     def outcome(self) -> Outcome:
         S = self._mip.OptimizationStatus
         st = self.status
-        sec = int(self.lib.Cbc_secondaryStatus(self.ptr))
-        word = f"{st.name} (secondary status {sec})"
+        mip_model = self.m.num_int > 0  # CBC's MIP queries abort the process on an LP (solved by Clp)
+        sec = int(self.lib.Cbc_secondaryStatus(self.ptr)) if mip_model else -1
+        word = f"{st.name} (secondary status {sec})" if mip_model else st.name
         if st == S.OPTIMAL:
             status = "optimal"
         elif st in (S.INFEASIBLE, S.INT_INFEASIBLE):
@@ -173,7 +174,7 @@ class CbcSolver(MipSolver):
             status = "unbounded"
         elif st == S.ERROR:
             status = "error"
-        elif self.lib.Cbc_isSecondsLimitReached(self.ptr):
+        elif mip_model and self.lib.Cbc_isSecondsLimitReached(self.ptr):
             status = "time_limit"
         elif sec == 5:  # stopped by the progress callback
             status = "interrupted"
@@ -192,10 +193,13 @@ class CbcSolver(MipSolver):
                 obj = float(m.objective_value)
         bound = m.objective_bound
         bound = None if bound is None or not math.isfinite(bound) or abs(bound) >= 1e30 else float(bound)
+        if not mip_model:
+            bound = obj if status == "optimal" else None
         if status == "infeasible":
             bound = float("inf")
         best = None if self.rec is None else self.rec.incumbent
         if obj is not None and best is not None and self.rec.sense * (obj - best) > 1e-6 * max(1.0, abs(obj)):
             notes.append(f"CBC reported an incumbent of {best!r} during the search but returned a "
                          f"solution of objective {obj!r}; the returned solution is loaded")
-        return Outcome(status, word, obj, bound, int(self.lib.Cbc_getNodeCount(self.ptr)), x, tuple(notes))
+        nodes = int(self.lib.Cbc_getNodeCount(self.ptr)) if mip_model else None
+        return Outcome(status, word, obj, bound, nodes, x, tuple(notes))

@@ -108,9 +108,12 @@ class HighsSolver(MipSolver):
         info = self.h.getInfo()
         has_sol = info.primal_solution_status == 2  # kSolutionStatusFeasible
         obj = float(info.objective_function_value) if has_sol else None
-        bound = float(info.mip_dual_bound) if self.h.getNumCol() else obj
+        if self.sizes()[2] == 0:  # an LP: its optimum is its own bound
+            bound, nodes = (obj if status == "optimal" else None), None
+        else:
+            bound = float(info.mip_dual_bound)
+            nodes = int(info.mip_node_count) if info.mip_node_count >= 0 else None
         if status == "infeasible":
             bound = float("inf")
         x = np.asarray(self.h.getSolution().col_value, dtype=float) if has_sol else None
-        nodes = int(info.mip_node_count) if info.mip_node_count >= 0 else None
         return Outcome(status, word, obj, bound, nodes, x)
