@@ -1,12 +1,12 @@
 """The same Pyomo MILP on HiGHS, SCIP or CBC, with its incumbent loaded back into the model.
 
-:func:`solve_model` writes the model once as free MPS (Pyomo's writer, the
-export of ``benchmarks/cross_check.py``), lets the chosen solver read and solve
-that file through its Python API (highspy; PySCIPOpt; ``mip`` with its CBC),
-and puts the incumbent's column values back into the Pyomo variables by column
-name. So the project's read-back code (``formulations.solve.stage_plan_from_model``,
+:func:`solve_model` builds the model into HiGHS through Pyomo's HiGHS
+interface (as the project's HiGHS solves always did), solves it there, or lets
+SCIP (PySCIPOpt) or CBC (``mip`` with its CBC) read it as the MPS file HiGHS
+writes, and puts the incumbent's column values back into the Pyomo variables by
+column name. So the project's read-back code (``formulations.solve.stage_plan_from_model``,
 ``formulations.time_milp.grid_from_model``) reads any solver's solution, and every
-solver solves the same file. Options are the same for every solver and always
+solver solves the same rows and columns. Options are the same for every solver and always
 set explicitly (their defaults differ: relative gap 1e-4 in HiGHS and CBC, 0 in
 SCIP): the relative gap is ``gap`` (0 when ``None``), the absolute gap
 :data:`ABS_GAP`, the time limit is wall clock, ``threads`` as given.
@@ -31,12 +31,12 @@ from typing import Any
 import numpy as np
 import pyomo.environ as pyo
 
-from formulations.mip_solvers.base import (REL_TOL, STATUSES, MipResult, MipSolver, Recorder, TracePoint,
-                                           write_mps)
+from formulations.mip_solvers.base import (REL_TOL, STATUSES, Export, MipResult, MipSolver, Recorder, TracePoint,
+                                           export_model, write_mps)
 from seamless.errors import InputError
 
-__all__ = ["SOLVERS", "STATUSES", "ABS_GAP", "MipResult", "TracePoint", "solve_model", "available",
-           "solver_class", "write_mps", "max_violation"]
+__all__ = ["SOLVERS", "STATUSES", "ABS_GAP", "MipResult", "TracePoint", "Export", "solve_model", "available",
+           "solver_class", "export_model", "write_mps", "max_violation"]
 
 SOLVERS = ("highs", "scip", "cbc")
 ABS_GAP = 1e-9  # the absolute gap on every solver (the project's HiGHS solves used 1e-9 with a zero relative gap)
@@ -103,32 +103,37 @@ def solve_model(model: pyo.ConcreteModel, solver: str, *, time_limit: float | No
     if mip_start:
         start_obj = pyo.value(obj.expr, exception=False)
         start_obj = None if start_obj is None else float(start_obj)
+    exp = export_model(model)
+    s = cls()
     with tempfile.TemporaryDirectory(prefix="seamless-mip-") as tmp:
-        path = Path(mps_path) if mps_path is not None else Path(tmp) / "model.mps"
-        by_name = write_mps(model, path)
-        s = cls()
-        names = s.read(str(path))
-    cols = [by_name.get(n) for n in names]
-    unknown = [n for n, v in zip(names, cols) if v is None and n != "ONE_VAR_CONSTANT"]
-    if unknown:
-        raise RuntimeError(f"{solver} read columns the export did not write: {unknown[:5]}")
+        path = None
+        if cls.reads_file or mps_path is not None:
+            path = Path(mps_path) if mps_path is not None else Path(tmp) / "model.mps"
+            exp.write(path)
+        names = s.load(exp, None if path is None else str(path))
+    index = {n: j for j, n in enumerate(exp.names)}
+    if len(names) != len(exp.names) or any(n not in index for n in names):
+        raise RuntimeError(f"{solver} read columns the export did not write: {[n for n in names if n not in index][:5]}")
+    cols = [exp.columns[index[n]] for n in names]
     rows, ncols, nint = s.sizes()
     s.configure(time_limit=time_limit, rel_gap=rel_gap, abs_gap=ABS_GAP, threads=threads, options=opts["solver_options"])
     if mip_start:
-        x0 = np.array([1.0 if v is None else float(v.value) if v.value is not None else 0.0 for v in cols])
-        integer = np.array([v is not None and v.is_integer() for v in cols], dtype=bool)
+        x0 = np.array([float(v.value) if v.value is not None else 0.0 for v in cols])
+        integer = np.array([v.is_integer() for v in cols], dtype=bool)
         start_note = s.set_start(x0, integer)
     t1 = time.perf_counter()
-    rec = Recorder(sense, progress)
+    rec = Recorder(sense, progress, offset=exp.offset)
     s.run(rec)
     t2 = time.perf_counter()
     out = s.outcome()
     notes = list(out.notes)
-    objective = out.objective
+    off = exp.offset
+    objective = None if out.objective is None else out.objective + off
+    bound = None if out.bound is None else out.bound + off
     confirmed = True
     if out.x is not None:
         for v, val in zip(cols, out.x):
-            if v is not None:
+            if not v.fixed:
                 v.set_value(float(val), skip_validation=True)
         loaded = pyo.value(obj.expr, exception=False)
         if loaded is not None:
@@ -137,13 +142,14 @@ def solve_model(model: pyo.ConcreteModel, solver: str, *, time_limit: float | No
                 notes.append(f"{solver} reported objective {objective!r}; the loaded solution has {loaded!r}")
                 confirmed = False
             objective = loaded
-    rec.see(incumbent=objective if confirmed else None, bound=out.bound)  # the trace ends where the run did
+    rec.see(incumbent=None if not confirmed or out.objective is None else out.objective,
+            bound=out.bound)  # the trace ends where the run did (Recorder adds the offset)
     notes.extend(rec.worse)
     t3 = time.perf_counter()
     status = "interrupted" if rec.error is not None else out.status
     result = MipResult(
         solver=solver, version=s.version(), status=status, solver_status=out.solver_status,
-        objective=objective, bound=out.bound, nodes=out.nodes,
+        objective=objective, bound=bound, nodes=out.nodes,
         proven_optimal=status == "optimal" and rel_gap == 0 and confirmed and out.x is not None,
         export_s=t1 - t0, solve_s=t2 - t1, load_s=t3 - t2, trace=tuple(rec.points),
         num_rows=rows, num_cols=ncols, num_integers=nint, options=opts, start=start_note,

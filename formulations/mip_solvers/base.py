@@ -1,35 +1,38 @@
 """What every MILP solver of :mod:`formulations.mip_solvers` shares.
 
-One route for every solver: the Pyomo model is written once as free MPS by
-Pyomo's own writer (the export of ``benchmarks/cross_check.py``), the solver
-reads that file through its Python API, solves it, and the incumbent's column
-values are put back into the Pyomo variables **by column name**, through the
-writer's symbol map (column ``x17`` is the Pyomo variable the writer called
-``x17``; every solver here keeps the names it read). So every solver sees the
-same file, and the project's read-back code (``stage_plan_from_model``,
-``grid_from_model``) reads any solver's solution as it reads HiGHS's today.
+**The export.** The Pyomo model is built into a HiGHS model by Pyomo's own
+HiGHS interface (``pyomo.contrib.solver``'s persistent ``highs``: exactly what
+the project's HiGHS solves did before this package, rows and columns in the
+same order), with column ``j`` known to be the Pyomo variable the interface
+mapped to ``j``. HiGHS solves that object as it is; SCIP and CBC read it as the
+free MPS file HiGHS writes (``Highs.writeModel``), whose columns carry the
+names ``x0, x1, ...`` set here, so a solution comes back **by column name**.
+The objective's constant is taken out of the model before writing and added
+back to every value reported (CBC's MPS reader drops an objective offset; the
+project's models have none). So every solver solves the same rows and columns
+in the same order, HiGHS's solves behave as before (same node counts), and
+the project's read-back code (``stage_plan_from_model``, ``grid_from_model``)
+reads any solver's solution.
 
-Why MPS and not the LP format, which Pyomo writes twice as fast: CBC (the
-cbcbox build that ``mip`` 2.0 loads) misreads Pyomo's LP files. On 24 small
-stage models it returned 30 wrong answers from the LP file out of 48 runs
-(claimed optima far above the true ones, or solutions that were not the
-incumbent it reported) and none from the MPS file of the same models (the
-region and joint, lower and upper stage models of ``generate_instance(K, 2, s)``,
-K = 4-6, s = 0-1, with CBC's preprocessing on and off).
+Why not Pyomo's own writers: with Pyomo's MPS writer (the export of
+``benchmarks/cross_check.py``) the rows and columns come in another order, and
+HiGHS took 1.1 to 1.7 times as long on five stage models of K 6-8 (other node
+counts, same optima: performance variability, which a comparison should not
+add to one solver); Pyomo's LP format is misread by CBC (the cbcbox build that
+``mip`` 2.0 loads): on 24 small stage models (region and joint, lower and upper,
+``generate_instance(K, 2, s)``, K = 4-6, s = 0-1, preprocessing on and off) it
+gave 30 wrong answers in 48 runs from the LP file (claimed optima above the true
+ones, or returned solutions that were not its incumbent) and none from an MPS
+file of the same models.
 
-Quirks of Pyomo's MPS writer that the readers handle, and why they are safe:
-the objective sense is written as an ``OBJSENSE`` section (``MAX`` for a
-maximisation; HiGHS, SCIP and CBC read it); integrality is written by bound
-types (``BV`` binaries, ``LI``/``UI`` integers), not ``MARKER`` lines, so no
-reader applies the old convention of a default upper bound 1 to integers; an
-integer column without an upper bound gets ``UI 10E20``, which HiGHS and SCIP
-take as infinite and CBC as the finite bound 1e21 (the project's models have
-binaries only); the objective is the one ``N`` row, written first; a constant
-in the objective becomes a column ``ONE_VAR_CONSTANT`` fixed to 1 by an
-equality row, which maps to no Pyomo variable and is skipped. Fixed variables
-are substituted by the writer, so they are not columns and keep their values;
-variables that appear in no active row or objective are not written either and
-keep whatever value they had.
+HiGHS's MPS file, as the readers take it: ``OBJSENSE`` ``MAX`` for a
+maximisation; integers between ``MARKER`` lines and with explicit bounds
+(``BV`` binaries, ``LI``/``UI`` integers; an integer without an upper bound has
+none written, and no reader applies the old default bound of 1); ranged rows
+through ``RANGES``; fixed variables as ``FX`` columns (the interface treats a
+fixed variable as a parameter: its column is fixed, its value enters the
+right-hand sides). Variables in no active row and not in the objective are not
+columns and keep whatever value they had.
 """
 
 from __future__ import annotations
@@ -48,8 +51,8 @@ import numpy as np
 import pyomo.environ as pyo
 from pyomo.core.base.var import VarData
 
-__all__ = ["STATUSES", "TracePoint", "MipResult", "Outcome", "Recorder", "MipSolver", "write_mps", "quiet_fd",
-           "REL_TOL"]
+__all__ = ["STATUSES", "TracePoint", "MipResult", "Outcome", "Recorder", "MipSolver", "Export", "export_model",
+           "write_mps", "quiet_fd", "REL_TOL"]
 
 STATUSES = ("optimal", "time_limit", "infeasible", "unbounded", "interrupted", "limit", "error", "unknown")
 """The common vocabulary of :attr:`MipResult.status`: why the solver stopped.
@@ -166,8 +169,10 @@ class Recorder:
     re-raises it after the run.
     """
 
-    def __init__(self, sense: int, progress: Callable[..., None] | None, big: float = 1e20) -> None:
+    def __init__(self, sense: int, progress: Callable[..., None] | None, big: float = 1e20,
+                 offset: float = 0.0) -> None:
         self.sense = sense  # +1 minimise, -1 maximise
+        self.offset = offset  # added to every value seen (the objective constant the solver does not see)
         self.progress = progress
         self.big = big  # a value this large (the solver's infinity) means "none"
         self.points: list[TracePoint] = []
@@ -198,14 +203,15 @@ class Recorder:
         return a > b
 
     def see(self, incumbent: float | None = None, bound: float | None = None) -> None:
+        """Take a solver's values (without the offset; ``None`` or a huge value: none)."""
         changed = False
         if incumbent is not None and math.isfinite(incumbent) and abs(incumbent) < self.big:
+            incumbent = float(incumbent) + self.offset
             if self._better(incumbent, self.incumbent, "incumbent"):
-                self.incumbent, changed = float(incumbent), True
+                self.incumbent, changed = incumbent, True
         if bound is not None and not math.isnan(bound):
             b = float(bound)
-            if abs(b) >= self.big:
-                b = math.inf * math.copysign(1.0, b)
+            b = math.inf * math.copysign(1.0, b) if abs(b) >= self.big else b + self.offset
             if self.sense * b != -math.inf and self._better(b, self.bound, "bound"):
                 self.bound, changed = b, True
         if not changed:
@@ -222,8 +228,8 @@ class MipSolver(ABC):
     """One solver behind the common route (module docstring); one instance per solve.
 
     A subclass says which package it needs (``package``, and the extra of
-    ``pyproject.toml`` that installs it, ``extra``) and implements reading the
-    MPS file, the options, the MIP start, the run with its callbacks feeding a
+    ``pyproject.toml`` that installs it, ``extra``) and implements loading the
+    model, the options, the MIP start, the run with its callbacks feeding a
     :class:`Recorder`, and the outcome.
     """
 
@@ -250,9 +256,11 @@ class MipSolver(ABC):
     @abstractmethod
     def version(self) -> str: ...
 
+    reads_file: ClassVar[bool] = True  # needs the MPS file (else takes the HiGHS model itself)
+
     @abstractmethod
-    def read(self, path: str) -> list[str]:
-        """Read the MPS file; return the column names in the solver's column order."""
+    def load(self, export: Export, path: str | None) -> list[str]:
+        """Take the model (``export``, or the MPS file at ``path``); return the column names in the solver's order."""
 
     @abstractmethod
     def sizes(self) -> tuple[int, int, int]:
@@ -273,19 +281,68 @@ class MipSolver(ABC):
     def outcome(self) -> Outcome: ...
 
 
-def write_mps(model: pyo.ConcreteModel, path: str | Path, *, symbolic: bool = False) -> dict[str, VarData]:
-    """Write ``model`` as free MPS with Pyomo's writer; return column name -> Pyomo variable.
+@dataclass
+class Export:
+    """A Pyomo model built into HiGHS (module docstring), with its column map."""
 
-    ``symbolic=False`` names columns ``x1, x2, ...`` (as ``benchmarks/cross_check.py``
-    does: short, always valid MPS names); ``True`` uses the Pyomo names
-    (``q[0,1,0]`` becomes ``q(0_1_0)``), for files meant to be read by people.
-    The symbol map is not stored on the model (``model.write`` would keep one
-    per call).
+    highs: Any  # highspy.Highs holding the model, objective offset removed
+    columns: list[VarData]  # column j -> the Pyomo variable
+    names: list[str]  # column j's name in the MPS file
+    offset: float  # the objective's constant, added back to every value reported
+
+    def write(self, path: str | Path) -> None:
+        """Write the model as free MPS (HiGHS's writer)."""
+        import highspy
+
+        status = self.highs.writeModel(str(path))
+        if status == highspy.HighsStatus.kError:
+            raise RuntimeError(f"HiGHS could not write {path}")
+
+
+def export_model(model: pyo.ConcreteModel, *, symbolic: bool = False) -> Export:
+    """Build ``model`` into a HiGHS model through Pyomo's HiGHS interface; name its columns.
+
+    Columns are named ``x0, x1, ...`` (``symbolic=False``) or by Pyomo's text
+    labels (``q[0,1,0]`` becomes ``q(0_1_0)``; rows too), for files meant to be
+    read by people. The objective's constant is removed from the HiGHS model
+    and returned as ``offset``.
     """
-    from pyomo.repn.plugins.mps import ProblemWriter_mps
+    from pyomo.contrib.solver.common.factory import SolverFactory
 
-    _, smap = ProblemWriter_mps()(model, str(path), lambda _: True, {"symbolic_solver_labels": symbolic})
-    return {name: obj for name, obj in smap.bySymbol.items() if isinstance(obj, VarData)}
+    opt = SolverFactory("highs")
+    opt.set_instance(model)
+    h = opt._solver_model  # the interface's own model and column map: what push_mip_start uses too
+    h.setOptionValue("output_flag", False)
+    cols: list[VarData | None] = [None] * h.getNumCol()
+    for vid, j in opt._pyomo_var_to_solver_var_map.items():
+        cols[j] = opt._vars[vid][0]
+    if any(v is None for v in cols):
+        raise RuntimeError("Pyomo's HiGHS interface left a column without a variable")
+    if symbolic:
+        from pyomo.core.base.label import TextLabeler
+
+        lab = TextLabeler()
+        names = [lab(v) for v in cols]
+        for i, con in opt._solver_con_to_pyomo_con_map.items():
+            h.passRowName(int(i), lab(con))
+    else:
+        names = [f"x{j}" for j in range(len(cols))]
+    for j, name in enumerate(names):
+        h.passColName(j, name)
+    offset = float(h.getLp().offset_)
+    if offset:
+        h.changeObjectiveOffset(0.0)
+    return Export(h, cols, names, offset)
+
+
+def write_mps(model: pyo.ConcreteModel, path: str | Path, *, symbolic: bool = False) -> Export:
+    """Write ``model`` as the free MPS file the solvers read (:func:`export_model`); returns the export.
+
+    The file has no objective constant: add ``export.offset`` to its optimum.
+    """
+    exp = export_model(model, symbolic=symbolic)
+    exp.write(path)
+    return exp
 
 
 @contextlib.contextmanager

@@ -1,4 +1,4 @@
-"""CBC through the ``mip`` package (its cbcbox build of CBC), reading the MPS file.
+"""CBC through the ``mip`` package (its cbcbox build of CBC), reading the MPS file of the export.
 
 ``mip`` reads the file (``Cbc_readMps``; its one-line notice on stdout is
 silenced), keeps the column names, and runs ``Cbc_solve`` with its own
@@ -35,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-from formulations.mip_solvers.base import MipSolver, Outcome, Recorder, quiet_fd
+from formulations.mip_solvers.base import Export, MipSolver, Outcome, Recorder, quiet_fd
 
 _CDEF = """
 typedef struct { int struct_size; int kind; double seconds; double primal; double dual; double gap;
@@ -106,7 +106,7 @@ class CbcSolver(MipSolver):
         own = self.ffi.string(self.lib.Cbc_getVersion()).decode()
         return f"CBC {own} (cbcbox {box}, mip {self._mip.__version__})"
 
-    def read(self, path: str) -> list[str]:
+    def load(self, export: Export, path: str | None) -> list[str]:
         with quiet_fd(1):
             self.m.read(path)
         self.names = [v.name for v in self.m.vars]
@@ -155,8 +155,7 @@ class CbcSolver(MipSolver):
         limit = self._mip.INF if self.time_limit is None else float(self.time_limit)
         rec.start()
         try:
-            with quiet_fd(1):
-                self.status = self.m.optimize(max_seconds=limit)
+            self.status = self.m.optimize(max_seconds=limit)  # silent with verbose = 0
         finally:
             self.lib.Cbc_setProgressCallback(self.ptr, ffi.NULL, ffi.NULL)
 

@@ -1,4 +1,8 @@
-"""HiGHS through highspy, reading the MPS file (:mod:`formulations.mip_solvers.base`).
+"""HiGHS through highspy, on the HiGHS model Pyomo's interface built (:mod:`formulations.mip_solvers.base`).
+
+No file: the solver is the ``Highs`` object of the export, as the project's
+HiGHS solves through ``pyomo.contrib.solver`` had it (same rows, columns and
+order, so the same search).
 
 Options: ``mip_rel_gap``, ``mip_abs_gap``, ``time_limit`` (wall clock),
 ``threads`` (through :func:`seamless.highs.highs_threads`, which resets HiGHS's
@@ -17,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from formulations.mip_solvers.base import MipSolver, Outcome, Recorder
+from formulations.mip_solvers.base import Export, MipSolver, Outcome, Recorder
 
 _STATUS = {
     "kOptimal": "optimal", "kTimeLimit": "time_limit", "kInfeasible": "infeasible",
@@ -33,24 +37,22 @@ class HighsSolver(MipSolver):
     name = "highs"
     package = "highspy"
     extra = "all"  # a core dependency; never missing after an install
+    reads_file = False
 
     def __init__(self) -> None:
         import highspy
 
         self._hs = highspy
-        self.h = highspy.Highs()
-        self.h.setOptionValue("output_flag", False)
         self.threads: int | None = None
 
     def version(self) -> str:
         return str(self.h.version())
 
-    def read(self, path: str) -> list[str]:
-        status = self.h.readModel(path)
-        if status == self._hs.HighsStatus.kError:
-            raise RuntimeError(f"HiGHS could not read {path}")
+    def load(self, export: Export, path: str | None) -> list[str]:
+        self.h = export.highs
+        self.h.setOptionValue("output_flag", False)
         self.lp = self.h.getLp()
-        return list(self.lp.col_names_)
+        return list(export.names)
 
     def sizes(self) -> tuple[int, int, int]:
         integ = self.lp.integrality_

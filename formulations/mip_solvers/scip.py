@@ -1,4 +1,4 @@
-"""SCIP through PySCIPOpt, reading the MPS file (:mod:`formulations.mip_solvers.base`).
+"""SCIP through PySCIPOpt, reading the MPS file of the export (:mod:`formulations.mip_solvers.base`).
 
 Options: ``limits/gap``, ``limits/absgap``, ``limits/time`` (SCIP's clock is
 the wall clock by default, ``timing/clocktype = 2``), output hidden. SCIP's
@@ -6,7 +6,8 @@ tree search is sequential; ``threads`` sets ``lp/threads`` (the LP solver's),
 which is all a single SCIP run can use. Trace: an event handler on
 ``BESTSOLFOUND`` (the new best solution's objective, read from
 ``getBestSol``: ``getPrimalbound`` is updated only after the event) and
-``DUALBOUNDIMPROVED``. A start is a full solution when it satisfies the
+``DUALBOUNDIMPROVED``, and the best values when the handler starts (after
+presolve: solutions found before, such as an accepted start, appear then). A start is a full solution when it satisfies the
 original problem (``checkSol`` on the original problem), else a partial
 solution of its integer values, which SCIP's ``completesol`` heuristic
 completes.
@@ -19,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from formulations.mip_solvers.base import MipSolver, Outcome, Recorder
+from formulations.mip_solvers.base import Export, MipSolver, Outcome, Recorder
 
 _STATUS = {
     "optimal": "optimal", "gaplimit": "optimal", "timelimit": "time_limit", "infeasible": "infeasible",
@@ -46,7 +47,7 @@ class ScipSolver(MipSolver):
         m = self.m
         return f"{m.getMajorVersion()}.{m.getMinorVersion()}.{m.getTechVersion()} (PySCIPOpt {self._ps.__version__})"
 
-    def read(self, path: str) -> list[str]:
+    def load(self, export: Export, path: str | None) -> list[str]:
         self.m.readProblem(path)
         self.vars = self.m.getVars()
         return [v.name for v in self.vars]
@@ -88,8 +89,9 @@ class ScipSolver(MipSolver):
         kinds = ps.SCIP_EVENTTYPE.BESTSOLFOUND | ps.SCIP_EVENTTYPE.DUALBOUNDIMPROVED
 
         class Trace(ps.Eventhdlr):
-            def eventinit(self) -> None:
+            def eventinit(self) -> None:  # at INITSOLVE: a start or a presolve solution is known by now
                 self.model.catchEvent(kinds, self)
+                rec.see(incumbent=self.model.getPrimalbound(), bound=self.model.getDualbound())
 
             def eventexit(self) -> None:
                 self.model.dropEvent(kinds, self)
