@@ -75,8 +75,9 @@ def solve_model(model: pyo.ConcreteModel, solver: str, *, time_limit: float | No
     start (``None`` as 0; what each solver does with it is in its module).
     ``progress(incumbent=..., bound=...)`` is called whenever the trace
     improves; if it raises, the solver is stopped, the incumbent so far is
-    loaded, and the exception is re-raised. ``mps_path`` keeps the MPS file
-    there (else it goes to a temporary directory). ``options`` go to the
+    loaded, and the exception is re-raised. ``mps_path``: also keep the MPS
+    file the solver reads (HiGHS reads none; it is written for it too) there,
+    without the objective's constant (:mod:`.base`). ``options`` go to the
     solver as they are (HiGHS and SCIP option names, CBC parameters).
 
     Nothing is loaded when the solver has no incumbent. Raises
@@ -164,7 +165,7 @@ def max_violation(model: pyo.ConcreteModel) -> float:
     """The largest violation of an active row or a variable bound at the variables' values (a check for tests).
 
     Every active constraint's body is evaluated, so this costs about as much as
-    building the model; a variable without a value counts as infinitely violated.
+    building the model; a row with a variable that has no value counts as infinitely violated.
     """
     worst = 0.0
     for v in model.component_data_objects(pyo.Var, active=True):
