@@ -16,9 +16,9 @@ reads any solver's solution.
 
 Why not Pyomo's own writers: with Pyomo's MPS writer (the export of
 ``benchmarks/cross_check.py``) the rows and columns come in another order, and
-HiGHS took 1.1 to 1.7 times as long on five stage models of K 6-8 (other node
-counts, same optima: performance variability, which a comparison should not
-add to one solver); Pyomo's LP format is misread by CBC (the cbcbox build that
+HiGHS took 1.07 to 1.75 times as long on each of five stage models of K 6-8
+(other node counts, same optima: performance variability, but all five the
+same way, and the project's HiGHS results would no longer reproduce); Pyomo's LP format is misread by CBC (the cbcbox build that
 ``mip`` 2.0 loads): on 24 small stage models (region and joint, lower and upper,
 ``generate_instance(K, 2, s)``, K = 4-6, s = 0-1, preprocessing on and off) it
 gave 30 wrong answers in 48 runs from the LP file (claimed optima above the true
