@@ -82,7 +82,8 @@ def library_models(instance: Instance, problems: tuple[str, ...] = PROBLEMS, dt:
     time-indexed model has no horizon (no seed plan fits the grid).
     """
     from formulations.stage_milp import MilpOptions, build_stage_milp
-    from formulations.time_milp import TimeMilpOptions, _seed_grids, build_time_milp
+    from formulations.time_milp import TimeMilpOptions, build_time_milp
+    from formulations.time_solve import _seed_grids
     from heuristics.bound import lower_bound
 
     lb = lower_bound(instance)

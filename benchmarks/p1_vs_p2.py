@@ -40,6 +40,9 @@ from seamless.plan import load_plan, save_plan
 CSV = "p1_vs_p2.csv"
 
 
+#: The grid MILP's status when it proved its optimum: today's word, and Pyomo's in the committed CSV.
+PROVEN = ("optimal", "convergenceCriteriaSatisfied")
+
 def instances(max_k: int = 6, max_m: int = 3) -> list[Instance]:
     """The gap tables' instances with ``K <= max_k`` and ``M <= max_m``."""
     return [i for i in family() if i.num_cps <= max_k and i.num_uavs <= max_m]
@@ -164,7 +167,7 @@ def report(df: pd.DataFrame, out: Path, command: str, ref: dict[str, dict], figu
         p2 = ref.get(r["instance"], {}).get("p2")
         p2gap = ref.get(r["instance"], {}).get("p2_gap")
         d = None if p2 is None or pd.isna(r["refined_T"]) else 100 * (r["refined_T"] - p2) / p2
-        stopped = r["milp_status"] != "convergenceCriteriaSatisfied"
+        stopped = r["milp_status"] not in PROVEN
         ib = f"{num(r['milp_objective'])} / {num(r['milp_bound'])}" if stopped else "proven"
         lines.append(
             f"| {r['instance']} | {r['K']} | {r['M']} | {r['dt']:g} | {r['horizon']} | {num(r['grid_T'])} | "
@@ -198,7 +201,7 @@ def report(df: pd.DataFrame, out: Path, command: str, ref: dict[str, dict], figu
         gr = (sub["grid_T"] / p2).mean()
         rt = (sub["refined_T"] / p2).mean()
         beats = int(((sub["refined_T"] - p2) < -1e-6 * p2).sum())
-        lines.append(f"| {dt:g} | {len(sub)} | {int((sub['milp_status'] == 'convergenceCriteriaSatisfied').sum())} | "
+        lines.append(f"| {dt:g} | {len(sub)} | {int(sub['milp_status'].isin(PROVEN).sum())} | "
                      f"{sub['milp_wall_s'].median():.1f} | {sub['milp_wall_s'].max():.1f} | {gr:.4f} | {rt:.4f} | {beats} |")
     if figures:
         lines += ["", "## Where P1 beats P2", "",
@@ -207,7 +210,7 @@ def report(df: pd.DataFrame, out: Path, command: str, ref: dict[str, dict], figu
                   "each UAV collects (colour) and flies (grey).", ""]
         for png, cap in figures:
             lines += [f"![{cap}]({png})", "", cap, ""]
-    hit = df[df["milp_status"] != "convergenceCriteriaSatisfied"]
+    hit = df[~df["milp_status"].isin(PROVEN)]
     lines += ["", "## Reading", "",
               "- **Why P1 can beat P2.** A stage plan makes every UAV wait while any one collects and makes all "
               "arrive together; in P1 a relay can reposition, or a collector fly on, while another UAV collects "

@@ -44,9 +44,10 @@ def gap_reason(res, options) -> str | None:
                 if info.get("options", {}).get("formulation") == "time-milp" else "no proven lower bound")
     if res.gap is None or res.solver_status == "optimal":
         return None
+    from formulations.results import LIMIT_STOPS
+
     runs = info.get("runs", [])
-    stopped = [r["variant"] for r in runs if any(w in str(r["status"]) for w in ("TimeLimit", "LIMIT", "killed",
-                                                                                   "interrupted", "iterationLimit"))]
+    stopped = [r["variant"] for r in runs if any(w in str(r["status"]) for w in LIMIT_STOPS)]
     if stopped:
         return f"the solve stopped at its time limit ({', '.join(stopped)}): raise --time-limit"
     form = info.get("options", {}).get("formulation")

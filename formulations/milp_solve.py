@@ -1,19 +1,19 @@
-"""One stage-MILP variant on HiGHS: build, warm start, solve, outer-approximation rounds, read back.
+"""One stage-MILP variant on a MILP solver: build, warm start, solve, outer-approximation rounds, read back.
 
 :func:`solve_milp` builds one variant (:func:`formulations.stage_milp.build_stage_milp`),
-solves it with HiGHS through Pyomo's current solver interface
-(``pyomo.contrib.solver``), and reads back its status, incumbent, dual bound,
-nodes and the incumbent's stage plan. A solve stopped by its time limit still
-returns whatever it had. :func:`push_mip_start` hands HiGHS a MIP start (the
-stage MILP's and the time-indexed MILP's); :func:`tree_from` reads a backhaul
-tree from the switched-on edges (both MILPs).
+solves it with HiGHS, SCIP or CBC (:func:`formulations.mip_solvers.solve_model`,
+which loads the incumbent back into the model), and reads back its status,
+incumbent, dual bound, root bound, nodes, trace and the incumbent's stage plan.
+A solve stopped by its time limit still returns whatever it had.
+:func:`set_warm_start` sets the model's variables to a stage plan (the MIP
+start); :func:`tree_from` reads a backhaul tree from the switched-on edges
+(both MILPs).
 """
 
 from __future__ import annotations
 
-import math
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
@@ -22,12 +22,13 @@ from pyomo.contrib.solver.common.factory import SolverFactory
 from pyomo.contrib.solver.common.results import TerminationCondition
 
 from formulations.results import MilpRun, count_model
-from formulations.stage_milp import MilpOptions, StageModel, build_stage_milp
+from formulations.stage_milp import MilpOptions, StageModel, along, build_stage_milp, range_big_m
+from seamless.errors import InputError
 from seamless.highs import highs_threads
 from seamless.instance import Instance
 from seamless.plan import Stage, StagePlan, tree_paths
 
-__all__ = ["highs_solve", "solve_milp", "push_mip_start", "tree_from", "stage_plan_from_model", "tangent_cuts",
+__all__ = ["solve_milp", "set_warm_start", "tree_from", "stage_plan_from_model", "tangent_cuts",
            "lp_relaxation_bound"]
 
 
@@ -67,8 +68,8 @@ def stage_plan_from_model(sm: StageModel, method: str) -> StagePlan | None:
     return StagePlan(tuple(keep), method=method, assignment=sm.options.assignment)
 
 
-def _warm_start(opt, sm: StageModel, plan: StagePlan) -> bool:
-    """Give HiGHS the plan as a MIP start (:func:`push_mip_start`); ``False`` if it does not fit the model."""
+def set_warm_start(sm: StageModel, plan: StagePlan) -> bool:
+    """Set the model's variables to the plan (a MIP start for any solver); ``False`` if it does not fit the model."""
     m_, inst, S = sm.model, sm.instance, sm.num_stages
     if len(plan.stages) > S:
         return False
@@ -115,29 +116,7 @@ def _warm_start(opt, sm: StageModel, plan: StagePlan) -> bool:
         m_.used[s].set_value(1.0 if s < len(plan.stages) else 0.0)
     for v, x in fixed.values():  # fixed variables keep their values (naive big-M fixes w; no backhaul fixes a)
         v.set_value(x, skip_validation=True)
-    push_mip_start(opt, m_)
     return True
-
-
-def push_mip_start(opt, model: pyo.ConcreteModel) -> None:
-    """Hand the model's current variable values (``None`` as 0) to HiGHS as a MIP start.
-
-    Uses the persistent interface's column map (``_pyomo_var_to_solver_var_map``)
-    to pass a full primal vector to ``Highs.setSolution``.
-    """
-    import highspy
-
-    opt.set_instance(model)
-    vmap = opt._pyomo_var_to_solver_var_map
-    col = [0.0] * len(vmap)
-    for v in model.component_data_objects(pyo.Var):
-        idx = vmap.get(id(v))
-        if idx is not None:
-            col[idx] = float(v.value if v.value is not None else 0.0)
-    sol = highspy.HighsSolution()
-    sol.col_value = col
-    sol.value_valid = True
-    opt._solver_model.setSolution(sol)
 
 
 def tangent_cuts(sm: StageModel, tol: float = 1e-6) -> int:
@@ -155,7 +134,6 @@ def tangent_cuts(sm: StageModel, tol: float = 1e-6) -> int:
     m_, inst, S = sm.model, sm.instance, sm.num_stages
     if not hasattr(m_, "oa"):
         m_.oa = pyo.ConstraintList()
-    lo, hi = sm.box
     bs = np.asarray(inst.bs, float)
     val = lambda x: float(pyo.value(x))  # noqa: E731
     pos = lambda i, t: bs if i == 0 else np.array([val(m_.q[i - 1, t, 0]), val(m_.q[i - 1, t, 1])])  # noqa: E731
@@ -181,73 +159,75 @@ def tangent_cuts(sm: StageModel, tol: float = 1e-6) -> int:
                 if n <= r * (1 + tol) + tol:
                     continue
                 u = v / n
-                if i == 0:
-                    top = sum(max(u[c] * (bs[c] - lo[c]), u[c] * (bs[c] - hi[c])) for c in range(2))
-                else:
-                    top = abs(u[0]) * (hi[0] - lo[0]) + abs(u[1]) * (hi[1] - lo[1])
-                node = lambda k, c: float(bs[c]) if k == 0 else m_.q[k - 1, t, c]  # noqa: E731
-                lhs = float(u[0]) * (node(i, 0) - node(j, 0)) + float(u[1]) * (node(i, 1) - node(j, 1))
-                m_.oa.add(lhs <= r + max(float(top) - r, 0.0) * (1 - m_.a[(i, j), s]))
+                top = range_big_m(u, i, sm.box, bs)
+                m_.oa.add(along(m_, inst, u, i, j, t) <= r + max(top - r, 0.0) * (1 - m_.a[(i, j), s]))
                 added += 1
     return added
-
-
-def highs_solve(opt, model: pyo.ConcreteModel, *, time_limit: float | None, gap: float | None,
-                threads: int | None, highs_options: Mapping[str, Any] | None = None):
-    """One HiGHS solve of ``model`` with the project's rule for gaps: relative ``gap``, or 0 (and an absolute
-    1e-9) to prove optimality; results are not loaded (``res.solution_loader`` does that)."""
-    return opt.solve(model, time_limit=time_limit, rel_gap=0.0 if gap is None else gap,
-                     abs_gap=1e-9 if gap is None else None, threads=highs_threads(threads), load_solutions=False,
-                     raise_exception_on_nonoptimal_result=False,
-                     **({"solver_options": dict(highs_options)} if highs_options else {}))
 
 
 def solve_milp(instance: Instance, options: MilpOptions, *, time_limit: float | None = None,
                gap: float | None = None, threads: int | None = None,
                warm_start: StagePlan | None = None, mps_path: str | None = None,
-               oa_rounds: int = 0, highs_options: Mapping[str, Any] | None = None) -> tuple[MilpRun, list[str]]:
-    """Build and solve one variant with HiGHS; returns the run and notes.
+               oa_rounds: int = 0, highs_options: Mapping[str, Any] | None = None, solver: str = "highs",
+               progress: Callable[..., None] | None = None) -> tuple[MilpRun, list[str]]:
+    """Build and solve one variant with ``solver`` (``formulations.mip_solvers``); returns the run and notes.
 
     With ``oa_rounds > 0`` (lower variant only) the solve is repeated, each
     time with the tangent cuts of :func:`tangent_cuts` at the last solution,
     until no exact norm is broken, the rounds run out or the time limit (for
     all rounds together) is spent. Every round's model is a relaxation of the
-    exact model, so the best dual bound of any round is a valid lower bound.
-    ``highs_options`` are passed to HiGHS as they are (``solver_options``).
+    exact model, so the best dual bound of any round is a valid lower bound;
+    the run's trace joins the rounds' (times from the first round's start),
+    and its root bound is the best round's. ``highs_options`` go to HiGHS as
+    they are. ``mps_path`` keeps the first round's model file.
+    ``progress(bound=...)`` hears the lower variant's dual bound as it rises
+    (the only value of a variant that is valid as it stands: incumbents are
+    verified only once read back).
     """
+    from formulations.mip_solvers import solve_model
+
+    if highs_options and solver != "highs":
+        raise InputError("highs_options", dict(highs_options), f"options of HiGHS, but the solver is {solver}")
     notes: list[str] = []
     t0 = time.perf_counter()
     sm = build_stage_milp(instance, options)
     notes.extend(sm.notes)
     build_s = time.perf_counter() - t0
-    if mps_path is not None:
-        sm.model.write(str(mps_path), format="mps", io_options={"symbolic_solver_labels": False})
     nv, nb, nc = count_model(sm.model)
-    opt = SolverFactory("highs")
     t1 = time.perf_counter()
-    best_bound, res, tc, rounds, total_nodes = None, None, None, 0, 0
+    best_bound = root_bound = res = None
+    rounds = total_nodes = 0
     plan = None
+    trace: list[tuple[float, float | None, float | None]] = []
+    overhead = 0.0
+    hear = None
+    if progress is not None and options.variant == "lower":
+        hear = lambda incumbent=None, bound=None: progress(bound=bound, note=f"lower variant ({solver})")  # noqa: E731
     while True:
+        ok = False
         if warm_start is not None:
-            ok = _warm_start(opt, sm, warm_start)
+            ok = set_warm_start(sm, warm_start)
             if rounds == 0:
                 notes.append(f"warm-started from {warm_start.method}" if ok
                              else f"warm start from {warm_start.method} does not fit this model; not used")
-        left = None if time_limit is None else max(time_limit - (time.perf_counter() - t1), 0.01)
-        res = highs_solve(opt, sm.model, time_limit=left, gap=gap, threads=threads, highs_options=highs_options)
-        tc = res.termination_condition
-        total_nodes += int(getattr(res.extra_info, "mip_node_count", 0) or 0)
-        bound = res.objective_bound
-        if tc == TerminationCondition.provenInfeasible:
-            bound = math.inf
+        spent = time.perf_counter() - t1
+        left = None if time_limit is None else max(time_limit - spent, 0.01)
+        res = solve_model(sm.model, solver, time_limit=left, gap=gap, threads=threads, mip_start=ok,
+                          mps_path=mps_path if rounds == 0 else None, options=highs_options, progress=hear)
+        overhead += res.export_s + res.load_s
+        trace.extend((spent + p.t, p.incumbent, p.bound) for p in res.trace)
+        total_nodes += int(res.nodes or 0)
+        notes.extend(f"{solver}: {n}" for n in res.notes)
+        bound = res.bound
         if bound is not None:
             best_bound = bound if best_bound is None else max(best_bound, bound)
-        if res.incumbent_objective is None:
+        if res.root_bound is not None:
+            root_bound = res.root_bound if root_bound is None else max(root_bound, res.root_bound)
+        if res.objective is None:
             break
-        res.solution_loader.load_vars()
         plan = stage_plan_from_model(sm, f"stage-milp-{options.variant}")
         rounds += 1
-        if options.variant != "lower" or rounds > oa_rounds or tc != TerminationCondition.convergenceCriteriaSatisfied:
+        if options.variant != "lower" or rounds > oa_rounds or res.status != "optimal":
             break
         if time_limit is not None and time.perf_counter() - t1 >= time_limit:
             break
@@ -255,21 +235,25 @@ def solve_milp(instance: Instance, options: MilpOptions, *, time_limit: float | 
             break
     if oa_rounds and options.variant == "lower":
         notes.append(f"{rounds} solve rounds with {len(sm.model.oa) if hasattr(sm.model, 'oa') else 0} tangent cuts")
-    wall = time.perf_counter() - t1
-    proven = tc == TerminationCondition.convergenceCriteriaSatisfied and (gap is None or gap == 0)
     run = MilpRun(
         variant=options.variant,
-        status=tc.name,
-        objective=res.incumbent_objective,
+        status=res.status,
+        objective=res.objective,
         bound=None if best_bound is None else float(best_bound),
         nodes=total_nodes,
-        wall_s=wall,
+        wall_s=time.perf_counter() - t1,
         build_s=build_s,
         stage_plan=plan,
-        proven_optimal=proven,
+        proven_optimal=res.proven_optimal,
         num_vars=nv,
         num_binaries=nb,
         num_constraints=nc,
+        solver=solver,
+        solver_version=res.version,
+        solver_status=res.solver_status,
+        root_bound=root_bound,
+        overhead_s=overhead,
+        trace=tuple(trace),
     )
     return run, notes
 

@@ -17,10 +17,11 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
+from formulations.mip_solvers import SOLVERS as MILP_SOLVERS
 from seamless.method import Options, option
 from seamless.plan import ASSIGNMENTS
 
-__all__ = ["SolveOptions", "AssignmentOption", "PolygonOption", "StageOptions", "StageMilpOptions",
+__all__ = ["SolveOptions", "AssignmentOption", "PolygonOption", "SolverOption", "StageOptions", "StageMilpOptions",
            "VARIANTS", "FLOWS", "BIG_MS", "STAGE_HEURISTICS"]
 
 VARIANTS = ("lower", "upper")
@@ -52,6 +53,12 @@ class PolygonOption(Options):
 
 
 @dataclass(frozen=True)
+class SolverOption(Options):
+    solver: str = option("highs", "the MILP solver (all three solve the same model file; see formulations/mip_solvers)",
+                         choices=MILP_SOLVERS)
+
+
+@dataclass(frozen=True)
 class StageOptions(SolveOptions, AssignmentOption, PolygonOption):
     """The stage model of P2 (docs/model.md section 8), as the MILP and the MINLP solve it."""
 
@@ -68,7 +75,7 @@ class StageOptions(SolveOptions, AssignmentOption, PolygonOption):
 
 
 @dataclass(frozen=True)
-class StageMilpOptions(StageOptions):
+class StageMilpOptions(StageOptions, SolverOption):
     """The stage MILP and its certified sandwich (``formulations.solve.solve_stage_milp``)."""
 
     flow: str = option("multi", "backhaul flow: single (one commodity) or multi (one per UAV: tighter)",
@@ -86,6 +93,6 @@ class StageMilpOptions(StageOptions):
     use_warm_start: bool = option(True, "give the lower variant a MIP start")
     use_tour_bounds: bool = option(True, "put T_low and the tour bounds into the model (region)")
     variants: tuple[str, ...] = option(VARIANTS, "polygon variants to solve", choices=VARIANTS)
-    highs_options: Mapping[str, Any] | None = option(None, "options passed to HiGHS as they are")
+    highs_options: Mapping[str, Any] | None = option(None, "options passed to HiGHS as they are (solver highs)")
     time_limit_share: float = option(0.5, "bench tasks: the share of the task's limit each variant's solve gets",
                                      above=0, high=1, cli=False)

@@ -29,13 +29,13 @@ __all__ = ["OPTIMAL_GAP", "LIMIT_STOPS", "MilpRun", "Candidate", "SolveResult", 
 OPTIMAL_GAP = 1e-5  # a certified gap this small (solver tolerances) is reported as "optimal"
 
 #: Solver stops (Pyomo termination conditions, Bonmin's words) that mean "ran out of time or effort".
-LIMIT_STOPS = ("maxTimeLimit", "iterationLimit", "maxIterations", "interrupted", "time_limit", "LIMIT_EXCEEDED",
-               "TIME_LIMIT", "killed")
+LIMIT_STOPS = ("maxTimeLimit", "iterationLimit", "maxIterations", "interrupted", "time_limit", "limit",
+               "LIMIT_EXCEEDED", "TIME_LIMIT", "killed")
 
 
 @dataclass(frozen=True)
 class MilpRun:
-    """One HiGHS solve of one variant."""
+    """One variant (or time-indexed model) solved by one MILP solver, with every round of cuts it took."""
 
     variant: str
     status: str
@@ -49,6 +49,12 @@ class MilpRun:
     num_vars: int
     num_binaries: int
     num_constraints: int
+    solver: str = "highs"
+    solver_version: str | None = None
+    solver_status: str | None = None  # the solver's own word (status is formulations.mip_solvers's vocabulary)
+    root_bound: float | None = None  # the dual bound when the search left the root node (HiGHS reports it)
+    overhead_s: float = 0.0  # outside the solver's run: export to the solver and loading the solution back
+    trace: tuple[tuple[float, float | None, float | None], ...] = ()  # (t, incumbent, bound), the solver's
 
     @property
     def gap(self) -> float | None:

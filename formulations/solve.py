@@ -93,7 +93,8 @@ def solve_stage_milp(instance: Instance, options: StageMilpOptions | None = None
         tell(f"{variant} variant: solving")
         run, n = solve_milp(instance, replace(base, variant=variant), time_limit=o.time_limit, gap=o.gap,
                             threads=o.threads, warm_start=start if variant == "lower" else None,
-                            oa_rounds=o.oa_rounds if variant == "lower" else 0, highs_options=o.highs_options)
+                            oa_rounds=o.oa_rounds if variant == "lower" else 0, highs_options=o.highs_options,
+                            solver=o.solver, progress=progress)
         notes.extend(f"{variant}: {x}" for x in n)
         runs.append(run)
         if run.stage_plan is not None:
@@ -113,7 +114,7 @@ def solve_stage_milp(instance: Instance, options: StageMilpOptions | None = None
         lower = t_low if lower is None else max(lower, t_low)
     upper = best.T if best.plan is not None else None
     gap_v, status = close_sandwich(lower, upper, notes,
-                                   infeasible=lower_run is not None and lower_run.status == "provenInfeasible")
+                                   infeasible=lower_run is not None and lower_run.status == "infeasible")
     opts = {"formulation": "stage-milp", **o.to_dict(), "stages": S,
             "warm_start": start.method if start is not None else None}
     return SolveResult(

@@ -88,7 +88,7 @@ from pyomo.contrib.solver.common.factory import SolverFactory
 from pyomo.contrib.solver.common.results import TerminationCondition
 
 from formulations.milp_solve import tree_from
-from formulations.options import AssignmentOption, PolygonOption, SolveOptions
+from formulations.options import AssignmentOption, PolygonOption, SolveOptions, SolverOption
 from formulations.stage_milp import along, directions, position_box, range_big_m
 from formulations.time_grid import ROW_MARGIN, SPEED_MARGIN, GridPlan, hover_steps
 from seamless.errors import InputError
@@ -105,7 +105,7 @@ SEP_MARGIN = 0.1  # m beyond d_safe in the separation rows
 
 # -- options and data -----------------------------------------------------------------
 @dataclass(frozen=True)
-class TimeMilpOptions(SolveOptions, AssignmentOption, PolygonOption):
+class TimeMilpOptions(SolveOptions, AssignmentOption, PolygonOption, SolverOption):
     """The time-indexed MILP and its solve (``formulations.time_solve.solve_time_milp``).
 
     ``polygon`` is the ``J`` of the inscribed polygons of the speed and range

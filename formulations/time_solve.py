@@ -22,16 +22,13 @@ The model and its constraint families are in :mod:`formulations.time_milp`.
 
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass, replace
 from typing import Any, Callable
 
 import numpy as np
-from pyomo.contrib.solver.common.factory import SolverFactory
-from pyomo.contrib.solver.common.results import TerminationCondition
 
-from formulations.milp_solve import highs_solve, push_mip_start
+from formulations.mip_solvers import solve_model
 from formulations.results import BestPlan, Candidate, MilpRun, SolveResult, close_sandwich, count_model, outcome_of
 from formulations.time_grid import GridPlan, grid_from_stage_plan, hover_steps, retime, separation_breaks, subdivide
 from formulations.time_milp import (MAX_STEPS, TimeMilpOptions, build_time_milp, complete_start, grid_from_model,
@@ -211,53 +208,38 @@ def solve_time_milp(instance: Instance, options: TimeMilpOptions | None = None, 
         notes.append(f"{g.source} does not fit this model as a start; not used")
     build_s = time.perf_counter() - t1
     notes.extend(tm.notes)
-    opt = SolverFactory("highs")
     runs: list[MilpRun] = []
     grid_T = refined_T = None
     grid: GridPlan | None = None
     spent = 0.0
     for rnd in range(opts.sep_rounds + 1):
         nv, nb, nc = count_model(tm.model)
-        pushed = False
-        if accepted is not None and (rnd == 0 or (set_start(tm, accepted) and complete_start(tm))):
-            push_mip_start(opt, tm.model)  # round 0: the values are already the completed start
-            pushed = True
+        # round 0: the values are already the completed start
+        pushed = accepted is not None and (rnd == 0 or (set_start(tm, accepted) and complete_start(tm)))
         # the time limit bounds all rounds together, but a separation round always gets a quarter of it
         left = None if time_limit is None else max(time_limit - spent, 0.25 * time_limit if rnd else 0.01)
         ts = time.perf_counter()
-        res = highs_solve(opt, tm.model, time_limit=left, gap=gap, threads=threads)
-        tc = res.termination_condition
-        if tc in (TerminationCondition.unknown, TerminationCondition.error) and res.incumbent_objective is None:
-            # a fallback: HiGHS ends at once with no status when its global scheduler was started with another
-            # thread count (seamless.highs.highs_threads now resets it); try once more with a fresh instance
-            notes.append(f"HiGHS ended with {tc.name} and no incumbent; solved again with a fresh instance")
-            opt = SolverFactory("highs")
-            if pushed and set_start(tm, accepted) and complete_start(tm):
-                push_mip_start(opt, tm.model)
-            left = None if time_limit is None else max(time_limit - (time.perf_counter() - ts) - spent, 0.01)
-            res = highs_solve(opt, tm.model, time_limit=left, gap=gap, threads=threads)
-            tc = res.termination_condition
+        res = solve_model(tm.model, opts.solver, time_limit=left, gap=gap, threads=threads, mip_start=pushed)
         wall = time.perf_counter() - ts
-        spent += wall
-        bound = math.inf if tc == TerminationCondition.provenInfeasible else res.objective_bound
         grid = None
-        if res.incumbent_objective is not None:
-            res.solution_loader.load_vars()
+        if res.objective is not None:
             grid = grid_from_model(tm)
-        elif pushed and rnd == 0 and tc != TerminationCondition.provenInfeasible:
-            # HiGHS stopped (time limit) before it took the start in; the start is a feasible point of the
+        elif pushed and rnd == 0 and res.status != "infeasible":
+            # the solver stopped (time limit) before it took the start in; the start is a feasible point of the
             # model all the same (LP-completed), so it stands as the grid model's incumbent
             grid = replace(accepted, source="time-milp(start)")
-            notes.append(f"HiGHS returned no incumbent ({tc.name}) although given a feasible start; "
+            notes.append(f"{opts.solver} returned no incumbent ({res.status}) although given a feasible start; "
                          f"the start ({accepted.source}) stands as the grid model's incumbent")
+        notes.extend(f"{opts.solver}: {n}" for n in res.notes)
         runs.append(MilpRun(
-            variant="time-indexed" if rnd == 0 else f"time-indexed+sep{rnd}", status=tc.name,
-            objective=res.incumbent_objective, bound=None if bound is None else float(bound),
-            nodes=int(getattr(res.extra_info, "mip_node_count", 0) or 0), wall_s=wall,
-            build_s=build_s if rnd == 0 else 0.0, stage_plan=None,
-            proven_optimal=tc == TerminationCondition.convergenceCriteriaSatisfied and (gap is None or gap == 0),
-            num_vars=nv, num_binaries=nb, num_constraints=nc,
+            variant="time-indexed" if rnd == 0 else f"time-indexed+sep{rnd}", status=res.status,
+            objective=res.objective, bound=res.bound, nodes=res.nodes, wall_s=wall,
+            build_s=build_s if rnd == 0 else 0.0, stage_plan=None, proven_optimal=res.proven_optimal,
+            num_vars=nv, num_binaries=nb, num_constraints=nc, solver=opts.solver, solver_version=res.version,
+            solver_status=res.solver_status, root_bound=res.root_bound, overhead_s=res.export_s + res.load_s,
+            trace=tuple((spent + p.t, p.incumbent, p.bound) for p in res.trace),
         ))
+        spent += wall
         if grid is None:
             break
         breaks = separation_breaks(instance, grid)
@@ -297,7 +279,7 @@ def solve_time_milp(instance: Instance, options: TimeMilpOptions | None = None, 
                   f"{s0.source}+retime")
     upper = best.T if best.plan is not None else None
     lower = t_low
-    gap_v, status = close_sandwich(lower, upper, notes, infeasible=bool(runs) and runs[-1].status == "provenInfeasible")
+    gap_v, status = close_sandwich(lower, upper, notes, infeasible=bool(runs) and runs[-1].status == "infeasible")
     if runs and runs[0].proven_optimal:
         notes.append("the grid MILP was proven optimal: an optimum of the grid model (an upper bound on P1)")
     options = {"formulation": "time-milp", **opts.to_dict(), "horizon": N, "tour_bounds": None,

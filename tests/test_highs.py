@@ -10,4 +10,4 @@ def test_thread_count_changes_between_solves():
     for threads in (None, 1, 2, 1, None):
         res = solve_stage_milp(inst, time_limit=20, refine=False, threads=threads, heuristics=(), oa_rounds=0)
         statuses.append([r.status for r in res.runs])
-    assert all(s == ["convergenceCriteriaSatisfied"] * 2 for s in statuses), statuses
+    assert all(s == ["optimal"] * 2 for s in statuses), statuses

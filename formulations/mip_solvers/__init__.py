@@ -154,7 +154,7 @@ def solve_model(model: pyo.ConcreteModel, solver: str, *, time_limit: float | No
         proven_optimal=status == "optimal" and rel_gap == 0 and confirmed and out.x is not None,
         export_s=t1 - t0, solve_s=t2 - t1, load_s=t3 - t2, trace=tuple(rec.points),
         num_rows=rows, num_cols=ncols, num_integers=nint, options=opts, start=start_note,
-        start_objective=start_obj, notes=tuple(notes),
+        start_objective=start_obj, notes=tuple(notes), root_bound=rec.root_bound(bound),
     )
     if rec.error is not None:
         raise rec.error

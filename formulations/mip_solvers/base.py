@@ -113,6 +113,7 @@ class MipResult:
     start: str | None = None  # what became of the MIP start (None: none given)
     start_objective: float | None = None  # the start's objective in the Pyomo model
     notes: tuple[str, ...] = ()
+    root_bound: float | None = None  # the dual bound when the search left the root (solvers that report nodes)
 
     @property
     def gap(self) -> float | None:
@@ -140,6 +141,7 @@ class MipResult:
             "export_s": self.export_s, "solve_s": self.solve_s, "load_s": self.load_s,
             "num_rows": self.num_rows, "num_cols": self.num_cols, "num_integers": self.num_integers,
             "options": dict(self.options), "start": self.start, "start_objective": self.start_objective,
+            "root_bound": fin(self.root_bound),
             "trace": [[p.t, p.incumbent, fin(p.bound)] for p in self.trace], "notes": list(self.notes),
         }
 
@@ -181,6 +183,9 @@ class Recorder:
         self.t0 = time.perf_counter()
         self.error: BaseException | None = None
         self.worse: list[str] = []
+        self.root: float | None = None  # the bound heard last while no node had been searched
+        self.nodes_heard = False  # the solver reports node counts
+        self.left_root = False  # ... and reported one above 0
 
     @property
     def stop(self) -> bool:
@@ -202,8 +207,25 @@ class Recorder:
             self.worse.append(f"the solver reported dual bound {new!r} after {old!r} (not recorded)")
         return a > b
 
-    def see(self, incumbent: float | None = None, bound: float | None = None) -> None:
-        """Take a solver's values (without the offset; ``None`` or a huge value: none)."""
+    def root_bound(self, final: float | None) -> float | None:
+        """The dual bound when the search left the root node (``final`` if it never did; ``None``
+        if the solver reports no node counts)."""
+        if not self.nodes_heard:
+            return None
+        return self.root if self.left_root else final
+
+    def see(self, incumbent: float | None = None, bound: float | None = None, nodes: int | None = None) -> None:
+        """Take a solver's values (without the offset; ``None`` or a huge value: none).
+
+        ``nodes``, where the solver says it, is the number of nodes searched so
+        far: the bound heard while it is 0 is the root bound.
+        """
+        if nodes is not None:
+            self.nodes_heard = True
+            if nodes > 0:
+                self.left_root = True
+            elif not self.left_root and bound is not None and math.isfinite(bound) and abs(bound) < self.big:
+                self.root = float(bound) + self.offset
         changed = False
         if incumbent is not None and math.isfinite(incumbent) and abs(incumbent) < self.big:
             incumbent = float(incumbent) + self.offset
@@ -311,7 +333,7 @@ def export_model(model: pyo.ConcreteModel, *, symbolic: bool = False) -> Export:
 
     opt = SolverFactory("highs")
     opt.set_instance(model)
-    h = opt._solver_model  # the interface's own model and column map: what push_mip_start uses too
+    h = opt._solver_model  # the interface's own model and its column map
     h.setOptionValue("output_flag", False)
     cols: list[VarData | None] = [None] * h.getNumCol()
     for vid, j in opt._pyomo_var_to_solver_var_map.items():

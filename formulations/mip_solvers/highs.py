@@ -9,7 +9,8 @@ Options: ``mip_rel_gap``, ``mip_abs_gap``, ``time_limit`` (wall clock),
 global scheduler when the count changes), output off. Trace: the callback for
 improving solutions (each new incumbent's objective) and the MIP interrupt
 callback, which HiGHS calls throughout the search with its current primal and
-dual bounds (the MIP logging callback would need the log switched on). A start
+dual bounds and node count (the MIP logging callback would need the log switched
+on); the last bound it reports before the first node is searched is the root bound. A start
 is a full column vector given to ``Highs.setSolution``; HiGHS checks it and,
 when it breaks a row, fixes its integer values and solves the LP for the rest.
 """
@@ -90,7 +91,7 @@ class HighsSolver(MipSolver):
 
         def interrupt(e) -> None:
             d = e.data_out
-            rec.see(incumbent=d.mip_primal_bound, bound=d.mip_dual_bound)
+            rec.see(incumbent=d.mip_primal_bound, bound=d.mip_dual_bound, nodes=int(d.mip_node_count))
             if rec.stop:
                 e.interrupt()
 

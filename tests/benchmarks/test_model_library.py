@@ -10,7 +10,7 @@ import pytest
 
 from benchmarks.model_library import COLUMNS, PROBLEMS, library_instances, library_models, main, write_library
 from formulations.mip_solvers import solve_model
-from formulations.solve import solve_milp
+from formulations.milp_solve import solve_milp
 from formulations.stage_milp import MilpOptions
 from heuristics.bound import lower_bound
 from seamless.errors import InputError

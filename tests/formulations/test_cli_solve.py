@@ -82,3 +82,26 @@ def test_time_indexed_step_too_short_is_refused_at_once(tmp_path, capsys):
     assert main(["solve", str(inst), "--formulation", "time-milp", "--dt", "1e-6"]) == 2
     assert time.perf_counter() - t0 < 10
     assert "--dt = 1e-06" in capsys.readouterr().err
+
+
+def test_solver_choice_on_the_command_line(tmp_path, capsys):
+    import pytest
+
+    from formulations.mip_solvers import available
+
+    inst = tmp_path / "inst.json"
+    save_instance(generate_instance(3, 2, 0), inst)
+    optima = {}
+    for solver in ("highs", "scip", "cbc"):
+        if available(solver) is not None:
+            pytest.skip(available(solver))
+        assert main(["solve", str(inst), "--solver", solver, "--time-limit", "60", "--quiet", "--json",
+                     "--out", str(tmp_path / f"{solver}.json")]) == 0
+        res = json.loads(capsys.readouterr().out)
+        assert res["status"] == "optimal" and {r["solver"] for r in res["runs"]} == {solver}
+        assert main(["verify", str(inst), str(tmp_path / f"{solver}.json")]) == 0
+        capsys.readouterr()
+        optima[solver] = res["upper_bound"]
+    assert max(optima.values()) - min(optima.values()) <= 1e-6 * max(optima.values())
+    assert main(["solve", str(inst), "--formulation", "minlp", "--solver", "scip"]) == 2
+    assert "--solver = 'scip': not an option of minlp" in capsys.readouterr().err

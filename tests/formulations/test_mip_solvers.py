@@ -16,9 +16,10 @@ import pytest
 
 from formulations.mip_solvers import SOLVERS, available, max_violation, solve_model, solver_class
 from formulations.mip_solvers.base import Recorder
-from formulations.solve import solve_milp, stage_plan_from_model
+from formulations.milp_solve import solve_milp, stage_plan_from_model
 from formulations.stage_milp import MilpOptions, build_stage_milp
-from formulations.time_milp import TimeMilpOptions, build_time_milp, grid_from_model, grid_from_stage_plan
+from formulations.time_grid import grid_from_stage_plan
+from formulations.time_milp import TimeMilpOptions, build_time_milp, grid_from_model
 from heuristics.base import run_method
 from heuristics.bound import lower_bound
 from seamless.errors import InputError

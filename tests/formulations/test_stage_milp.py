@@ -91,7 +91,7 @@ def test_time_limit_returns_incumbent_and_bound():
     res = solve_stage_milp(inst, time_limit=1.0, refine=False)
     assert res.upper_bound is not None and res.lower_bound is not None  # PMTP at least, and T_low
     lower_run = res.runs[0]
-    assert lower_run.status in ("maxTimeLimit", "convergenceCriteriaSatisfied")
+    assert lower_run.status in ("time_limit", "optimal")
     assert lower_run.bound is not None
 
 
