@@ -300,21 +300,32 @@ def config_from_dict(data: Mapping[str, Any], base: Path = Path("."), path: str 
 
 
 def load_config(path: str | Path) -> BenchConfig:
-    """Read and check a config file (``.toml``, or ``.yaml``/``.yml``)."""
+    """Read and check a config file (``.toml``, or ``.yaml``/``.yml``).
+
+    A file that is not UTF-8, not valid TOML/YAML, nested deeper than
+    ``seamless.limits.MAX_DEPTH`` or holding an integer beyond the float range is
+    :class:`UnreadableInput` naming the file (never a traceback).
+    """
+    from seamless.jsonio import check_tree, read_text
+
     p = Path(path)
+    text = read_text(p, UnreadableInput)
+    yaml_file = p.suffix in (".yaml", ".yml")
+    kind = "YAML" if yaml_file else "TOML"
     try:
-        text = p.read_text()
-    except OSError as exc:
-        raise UnreadableInput("config", str(p), str(exc)) from None
-    try:
-        if p.suffix in (".yaml", ".yml"):
+        if yaml_file:
             import yaml
 
-            data = yaml.safe_load(text)
+            try:
+                data = yaml.safe_load(text)
+            except yaml.YAMLError as exc:
+                raise ValueError(" ".join(str(exc).split())) from None
         else:
             data = tomllib.loads(text)
     except (tomllib.TOMLDecodeError, ValueError) as exc:
-        kind = "YAML" if p.suffix in (".yaml", ".yml") else "TOML"
         raise UnreadableInput("config", str(p), f"not valid {kind}: {exc}") from None
+    except RecursionError:
+        raise UnreadableInput("config", str(p), f"not valid {kind}: nested too deeply to read") from None
+    check_tree(data, p, UnreadableInput)
     return config_from_dict(data, p.parent, str(p))
 

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from typing import Any
 
-__all__ = ["InputError", "UnreadableInput"]
+__all__ = ["InputError", "UnreadableInput", "OutputError"]
 
 
 class InputError(ValueError):
@@ -42,6 +42,23 @@ class UnreadableInput(InputError):
     """
 
 
+class OutputError(InputError):
+    """An output file that cannot be written (a missing permission, a parent that
+    is a file, a full disk, a target that is a directory or a device).
+
+    ``field`` is the option that named the file (``"--out"``), or ``"output"``
+    where there is none; ``value`` is the path. Nothing is left behind: every
+    writer of the project writes a temporary file beside the target and renames
+    it (:mod:`seamless.outputs`).
+    """
+
+    def __init__(self, flag: str | None, path: Any, reason: str) -> None:
+        super().__init__(flag or "output", str(path), reason)
+
+
 def _short(value: Any, limit: int = 80) -> str:
-    text = repr(value)
+    try:
+        text = repr(value)
+    except RecursionError:
+        return "<a deeply nested value>"
     return text if len(text) <= limit else text[: limit - 3] + "..."

@@ -7,8 +7,9 @@ with the backhaul links in range at chosen instants.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import BinaryIO
 
 import matplotlib
 
@@ -18,10 +19,11 @@ import numpy as np  # noqa: E402
 from matplotlib.axes import Axes  # noqa: E402
 
 from seamless.instance import Instance  # noqa: E402
+from seamless.outputs import write_output  # noqa: E402
 from seamless.plan import Plan, StagePlan  # noqa: E402
 from seamless.regions import ring_radii  # noqa: E402
 
-__all__ = ["plot_scenario", "plot_plan", "backhaul_edges", "save"]
+__all__ = ["plot_scenario", "plot_plan", "backhaul_edges", "png_writer", "close", "save"]
 
 UAV_COLOURS = plt.get_cmap("tab10").colors
 
@@ -123,11 +125,24 @@ def plot_plan(instance: Instance, plan: Plan | StagePlan, ax: Axes | None = None
     return ax
 
 
-def save(ax: Axes, path: str | Path) -> None:
-    """Write the figure of ``ax`` as PNG and close it."""
-    p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    fig = ax.figure
-    fig.tight_layout()
-    fig.savefig(p, dpi=130)
-    plt.close(fig)
+def png_writer(ax: Axes) -> Callable[[BinaryIO], None]:
+    """Content for :func:`seamless.outputs.write_outputs`: the figure of ``ax`` as PNG."""
+
+    def write(f: BinaryIO) -> None:
+        ax.figure.tight_layout()
+        ax.figure.savefig(f, format="png", dpi=130)
+
+    return write
+
+
+def close(ax: Axes) -> None:
+    """Free the figure of ``ax``."""
+    plt.close(ax.figure)
+
+
+def save(ax: Axes, path: str | Path, flag: str | None = None) -> None:
+    """Write the figure of ``ax`` as PNG (atomically) and close it."""
+    try:
+        write_output(path, png_writer(ax), flag)
+    finally:
+        close(ax)
