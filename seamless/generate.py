@@ -13,7 +13,9 @@ import math
 import numpy as np
 
 from seamless.errors import InputError
-from seamless.instance import CP, Instance
+from seamless.instance import CP, Instance, check_parameters
+from seamless.jsonio import seed as _seed
+from seamless.limits import MAX_CPS, MAX_TIME
 from seamless.regions import reach, region_index
 
 __all__ = ["generate_instance"]
@@ -47,15 +49,15 @@ def generate_instance(
     fill
         CPs lie within ``fill`` times the reach of the rings (``0 < fill <= 1``).
     """
-    if num_cps < 0:
-        raise InputError("num_cps", num_cps, "must be non-negative")
-    if num_uavs < 1:
-        raise InputError("num_uavs", num_uavs, "at least one UAV is needed")
+    if not 1 <= num_cps <= MAX_CPS:
+        raise InputError("num_cps", num_cps, f"expected 1 to {MAX_CPS} CPs")
+    _seed(seed)
     if not 0 < fill <= 1:
         raise InputError("fill", fill, "must be in (0, 1]")
     lo, hi = hover
-    if not 0 <= lo <= hi:
-        raise InputError("hover", hover, "expected 0 <= low <= high")
+    if not 0 <= lo <= hi <= MAX_TIME:
+        raise InputError("hover", hover, f"expected 0 <= low <= high <= {MAX_TIME:g} s")
+    check_parameters(num_uavs, r_u2u, r_u2b, v_max, d_safe)
     rng = np.random.default_rng(seed)
     R = fill * reach(num_uavs, r_u2b, r_u2u)
     rad = R * np.sqrt(rng.uniform(0.0, 1.0, num_cps))
@@ -63,7 +65,7 @@ def generate_instance(
     xy = np.stack([rad * np.cos(ang), rad * np.sin(ang)], axis=1)
     hov = rng.uniform(lo, hi, num_cps)
     cps = tuple(
-        CP((float(x), float(y)), float(h), min(region_index(float(r), r_u2b, r_u2u), num_uavs - 1))
+        CP((float(x), float(y)), float(h), region_index(float(r), r_u2b, r_u2u))
         for (x, y), h, r in zip(xy, hov, rad)
     )
     return Instance(

@@ -3,7 +3,13 @@
 An instance holds the collection points (CPs) with their hover times and
 region owners, the BS, the number of UAVs, the two backhaul ranges, the speed
 limit and the safety distance. It is immutable; ``cps[k].uav`` is always set
-(computed by the region division when a file leaves it out).
+(computed by the region division when a file leaves it out, or a program
+passes ``None``).
+
+Construction validates everything, whichever way the instance comes (a file,
+a generator, a scenario): at least one CP, ranges, speeds, coordinates and
+counts within the supported sizes of :mod:`seamless.limits`, every CP within
+the reach of the region rings (with the verifier's 1e-3 m tolerance).
 """
 
 from __future__ import annotations
@@ -16,10 +22,11 @@ from typing import Any
 import numpy as np
 
 from seamless.errors import InputError
-from seamless.jsonio import integer, mapping, number, point, read_json, write_json
+from seamless.jsonio import at_most, integer, kind_of, mapping, number, point, read_json, write_json
+from seamless.limits import DIST_TOL, MAX_CPS, MAX_LENGTH, MAX_SPEED, MAX_TIME, MAX_UAVS, MIN_SPEED
 from seamless.regions import reach, region_index
 
-__all__ = ["CP", "Instance", "load_instance", "save_instance", "instance_from_dict"]
+__all__ = ["CP", "Instance", "check_parameters", "load_instance", "save_instance", "instance_from_dict"]
 
 _KNOWN = ("name", "bs", "num_uavs", "r_u2u", "r_u2b", "v_max", "d_safe", "cps", "source")
 
@@ -35,12 +42,13 @@ class CP:
     hover
         Hover time ``T_k^h`` of eq. (5) (s).
     uav
-        Region owner, 0-based (eq. 18).
+        Region owner, 0-based (eq. 18); ``None`` when making an instance means
+        "by the region division", and the instance stores the result.
     """
 
     xy: tuple[float, float]
     hover: float
-    uav: int
+    uav: int | None = None
 
 
 @dataclass(frozen=True)
@@ -81,29 +89,33 @@ class Instance:
     extra: Mapping[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        if self.num_uavs < 1:
-            raise InputError("num_uavs", self.num_uavs, "at least one UAV is needed")
-        for name in ("r_u2u", "r_u2b", "v_max"):
-            if not getattr(self, name) > 0:
-                raise InputError(name, getattr(self, name), "must be positive")
-        if not self.d_safe >= 0:
-            raise InputError("d_safe", self.d_safe, "must be non-negative")
+        check_parameters(self.num_uavs, self.r_u2u, self.r_u2b, self.v_max, self.d_safe, self.bs)
+        if not self.cps:
+            raise InputError("cps", [], "an instance needs at least one CP")
+        if len(self.cps) > MAX_CPS:
+            raise InputError("cps", f"<{len(self.cps)} CPs>", f"more than the supported {MAX_CPS}")
         outer = reach(self.num_uavs, self.r_u2b, self.r_u2u)
-        for k, cp in enumerate(self.cps):
-            if not cp.hover >= 0:
-                raise InputError(f"cps[{k}].hover", cp.hover, "must be non-negative")
+        cps = list(self.cps)
+        for k, cp in enumerate(cps):
+            for i in (0, 1):
+                at_most(cp.xy[i], MAX_LENGTH, f"cps[{k}].xy[{i}]", "m")
+            if not 0 <= cp.hover <= MAX_TIME:
+                raise InputError(f"cps[{k}].hover", cp.hover, f"expected 0 to {MAX_TIME:g} s")
             d = float(np.hypot(cp.xy[0] - self.bs[0], cp.xy[1] - self.bs[1]))
-            if d > outer + 1e-9:
+            if d > outer + DIST_TOL:
                 raise InputError(
                     f"cps[{k}].xy",
                     list(cp.xy),
                     f"{d:.3f} m from the BS, beyond the reach {outer:.3f} m of the region "
                     f"rings of {self.num_uavs} UAVs (r_u2b + (num_uavs - 1) r_u2u)",
                 )
+            if cp.uav is None:
+                cps[k] = cp = CP(cp.xy, cp.hover, region_index(d, self.r_u2b, self.r_u2u))
             if not 0 <= cp.uav < self.num_uavs:
                 raise InputError(
                     f"cps[{k}].uav", cp.uav, f"no such UAV; UAVs are 0..{self.num_uavs - 1}"
                 )
+        object.__setattr__(self, "cps", tuple(cps))
 
     # -- derived data -------------------------------------------------------
     @property
@@ -153,19 +165,41 @@ class Instance:
         return out
 
 
-def instance_from_dict(data: Any) -> Instance:
+def check_parameters(num_uavs: int, r_u2u: float, r_u2b: float, v_max: float, d_safe: float,
+                     bs: tuple[float, float] = (0.0, 0.0)) -> None:
+    """Check an instance's scalars (the checks of :class:`Instance` before its CPs).
+
+    For generators, to refuse bad arguments before drawing anything.
+    """
+    if not 1 <= num_uavs <= MAX_UAVS:
+        raise InputError("num_uavs", num_uavs,
+                         f"expected 1 to {MAX_UAVS} UAVs (the supported sizes, seamless.limits)")
+    for name, r in (("r_u2u", r_u2u), ("r_u2b", r_u2b)):
+        if not r > 0:
+            raise InputError(name, r, "must be positive")
+        at_most(r, MAX_LENGTH, name, "m")
+    if not MIN_SPEED <= v_max <= MAX_SPEED:
+        raise InputError("v_max", v_max, f"expected {MIN_SPEED:g} to {MAX_SPEED:g} m/s")
+    if not d_safe >= 0:
+        raise InputError("d_safe", d_safe, "must be non-negative")
+    at_most(d_safe, MAX_LENGTH, "d_safe", "m")
+    for i in (0, 1):
+        at_most(bs[i], MAX_LENGTH, f"bs[{i}]", "m")
+
+
+def instance_from_dict(data: Any, where: str = "the instance") -> Instance:
     """Build and validate an instance from its JSON form.
 
-    A CP without ``uav`` gets its region owner by eq. (18).
+    A CP without ``uav`` gets its region owner by eq. (18). ``where`` names the
+    file (or object) in the errors about the whole of it.
     """
     data = mapping(data, "instance")
+    kind = kind_of(data)
+    if "cps" not in data and kind is not None:
+        raise InputError("instance", where, f"looks like {kind}, not a CP instance (MODEL.md section 4)")
     for key in ("bs", "num_uavs", "r_u2u", "r_u2b", "v_max", "d_safe", "cps"):
         if key not in data:
-            raise InputError(key, None, "required field is missing")
-    bs = point(data["bs"], "bs")
-    num_uavs = integer(data["num_uavs"], "num_uavs")
-    r_u2u = number(data["r_u2u"], "r_u2u")
-    r_u2b = number(data["r_u2b"], "r_u2b")
+            raise InputError(key, None, f"required field is missing in {where}")
     if not isinstance(data["cps"], list):
         raise InputError("cps", data["cps"], "expected a list of CPs")
     cps = []
@@ -176,13 +210,12 @@ def instance_from_dict(data: Any) -> Instance:
                 raise InputError(f"cps[{k}].{key}", raw[key], "unknown CP field; known: xy, hover, uav")
         if "xy" not in raw or "hover" not in raw:
             raise InputError(f"cps[{k}]", dict(raw), "a CP needs xy and hover")
-        xy = point(raw["xy"], f"cps[{k}].xy")
-        hover = number(raw["hover"], f"cps[{k}].hover")
-        if "uav" in raw and raw["uav"] is not None:
-            uav = integer(raw["uav"], f"cps[{k}].uav")
-        else:
-            uav = region_index(float(np.hypot(xy[0] - bs[0], xy[1] - bs[1])), r_u2b, r_u2u)
-        cps.append(CP(xy=xy, hover=hover, uav=uav))
+        uav = raw.get("uav")
+        cps.append(CP(
+            xy=point(raw["xy"], f"cps[{k}].xy"),
+            hover=number(raw["hover"], f"cps[{k}].hover"),
+            uav=None if uav is None else integer(uav, f"cps[{k}].uav"),
+        ))
     source = data.get("source")
     if source is not None:
         source = dict(mapping(source, "source"))
@@ -191,10 +224,10 @@ def instance_from_dict(data: Any) -> Instance:
         raise InputError("name", name, "expected a string")
     return Instance(
         name=name,
-        bs=bs,
-        num_uavs=num_uavs,
-        r_u2u=r_u2u,
-        r_u2b=r_u2b,
+        bs=point(data["bs"], "bs"),
+        num_uavs=integer(data["num_uavs"], "num_uavs"),
+        r_u2u=number(data["r_u2u"], "r_u2u"),
+        r_u2b=number(data["r_u2b"], "r_u2b"),
         v_max=number(data["v_max"], "v_max"),
         d_safe=number(data["d_safe"], "d_safe"),
         cps=tuple(cps),
@@ -205,9 +238,9 @@ def instance_from_dict(data: Any) -> Instance:
 
 def load_instance(path: str | Path) -> Instance:
     """Read and validate an instance file."""
-    return instance_from_dict(read_json(path))
+    return instance_from_dict(read_json(path), where=str(path))
 
 
-def save_instance(instance: Instance, path: str | Path) -> None:
-    """Write an instance file."""
-    write_json(instance.to_dict(), path)
+def save_instance(instance: Instance, path: str | Path, flag: str | None = None) -> None:
+    """Write an instance file (atomically; ``flag`` names the option in errors)."""
+    write_json(instance.to_dict(), path, flag)

@@ -24,7 +24,8 @@ import numpy as np
 
 from seamless.errors import UnreadableInput
 from seamless.instance import Instance
-from seamless.jsonio import integer, mapping, number, point, read_json, write_json
+from seamless.jsonio import at_most, integer, kind_of, mapping, number, point, read_json, write_json
+from seamless.limits import MAX_LENGTH, MAX_TIME
 
 __all__ = [
     "tree_paths",
@@ -308,15 +309,46 @@ def _cp(value: Any, field: str, instance: Instance) -> int:
     return k
 
 
-def _points(value: Any, field: str) -> np.ndarray:
+def _list(value: Any, field: str, what: str) -> list:
     if not isinstance(value, list):
-        raise UnreadableInput(field, value, "expected a list of points")
-    return np.array([point(p, f"{field}[{i}]", UnreadableInput) for i, p in enumerate(value)]).reshape(-1, 2)
+        raise UnreadableInput(field, value, f"expected a list of {what}")
+    return value
 
 
-def plan_from_dict(data: Any, instance: Instance) -> Plan:
+def _points(value: Any, field: str) -> np.ndarray:
+    out = []
+    for i, p in enumerate(_list(value, field, "points")):
+        x, y = point(p, f"{field}[{i}]", UnreadableInput)
+        out.append((at_most(x, MAX_LENGTH, f"{field}[{i}][0]", "m", UnreadableInput),
+                    at_most(y, MAX_LENGTH, f"{field}[{i}][1]", "m", UnreadableInput)))
+    return np.array(out, dtype=float).reshape(-1, 2)
+
+
+def _time(value: Any, field: str) -> float:
+    return at_most(number(value, field, UnreadableInput), MAX_TIME, field, "s", UnreadableInput)
+
+
+def _pairs(value: Any, field: str, what: str) -> list[tuple[int, int]]:
+    """A list of integer pairs (``serve``, ``tree``), unchecked against the instance."""
+    out = []
+    for i, pair in enumerate(_list(value, field, f"{what} pairs")):
+        if not isinstance(pair, list) or len(pair) != 2:
+            raise UnreadableInput(f"{field}[{i}]", pair, f"expected {what}")
+        out.append((integer(pair[0], f"{field}[{i}][0]", UnreadableInput),
+                    integer(pair[1], f"{field}[{i}][1]", UnreadableInput)))
+    return out
+
+
+def _not_a_plan(data: Mapping[str, Any], where: str) -> None:
+    kind = kind_of(data)
+    if "uavs" not in data and "stages" not in data and kind is not None:
+        raise UnreadableInput("plan", where, f"looks like {kind}, not a plan (MODEL.md sections 5 and 6)")
+
+
+def plan_from_dict(data: Any, instance: Instance, where: str = "the plan") -> Plan:
     """Read a timed plan, checking its form against ``instance``."""
     data = mapping(data, "plan", UnreadableInput)
+    _not_a_plan(data, where)
     if "uavs" not in data:
         raise UnreadableInput("uavs", None, "a plan needs 'uavs' (or 'stages' for a stage plan)")
     raw_uavs = data["uavs"]
@@ -331,26 +363,22 @@ def plan_from_dict(data: Any, instance: Instance) -> Plan:
         raw = mapping(raw, f"uavs[{m}]", UnreadableInput)
         if "t" not in raw or "xy" not in raw:
             raise UnreadableInput(f"uavs[{m}]", dict(raw), "a trajectory needs 't' and 'xy'")
-        if not isinstance(raw["t"], list):
-            raise UnreadableInput(f"uavs[{m}].t", raw["t"], "expected a list of times")
-        t = np.array([number(x, f"uavs[{m}].t[{i}]", UnreadableInput) for i, x in enumerate(raw["t"])])
+        times = _list(raw["t"], f"uavs[{m}].t", "times")
+        t = np.array([_time(x, f"uavs[{m}].t[{i}]") for i, x in enumerate(times)], dtype=float)
         xy = _points(raw["xy"], f"uavs[{m}].xy")
         if len(t) != len(xy):
             raise UnreadableInput(f"uavs[{m}].t", f"<{len(t)} times>", f"but {len(xy)} points in xy")
         if len(t) == 0:
             raise UnreadableInput(f"uavs[{m}].t", [], "a trajectory needs at least one knot")
         uavs.append(Trajectory(t, xy))
-    raw_collect = data.get("collect", [])
-    if not isinstance(raw_collect, list):
-        raise UnreadableInput("collect", raw_collect, "expected a list of intervals")
     collect = []
-    for i, raw in enumerate(raw_collect):
+    for i, raw in enumerate(_list(data.get("collect", []), "collect", "intervals")):
         raw = mapping(raw, f"collect[{i}]", UnreadableInput)
         for key in ("uav", "cp", "start", "end"):
             if key not in raw:
                 raise UnreadableInput(f"collect[{i}].{key}", None, "required field is missing")
-        start = number(raw["start"], f"collect[{i}].start", UnreadableInput)
-        end = number(raw["end"], f"collect[{i}].end", UnreadableInput)
+        start = _time(raw["start"], f"collect[{i}].start")
+        end = _time(raw["end"], f"collect[{i}].end")
         if end < start:
             raise UnreadableInput(f"collect[{i}].end", end, f"ends before it starts ({start})")
         collect.append(
@@ -362,7 +390,7 @@ def plan_from_dict(data: Any, instance: Instance) -> Plan:
             )
         )
     if "completion_time" in data:
-        T = number(data["completion_time"], "completion_time", UnreadableInput)
+        T = _time(data["completion_time"], "completion_time")
     else:
         T = float(max(tr.t[-1] for tr in uavs))
     known = ("method", "assignment", "uavs", "collect", "completion_time")
@@ -376,9 +404,10 @@ def plan_from_dict(data: Any, instance: Instance) -> Plan:
     )
 
 
-def stage_plan_from_dict(data: Any, instance: Instance) -> StagePlan:
+def stage_plan_from_dict(data: Any, instance: Instance, where: str = "the plan") -> StagePlan:
     """Read a stage plan, checking its form against ``instance``."""
     data = mapping(data, "plan", UnreadableInput)
+    _not_a_plan(data, where)
     raw_stages = data.get("stages")
     if not isinstance(raw_stages, list) or not raw_stages:
         raise UnreadableInput("stages", raw_stages, "expected a non-empty list of stages")
@@ -391,28 +420,15 @@ def stage_plan_from_dict(data: Any, instance: Instance) -> StagePlan:
         xy = _points(raw["xy"], f"stages[{s}].xy")
         if len(xy) != M:
             raise UnreadableInput(f"stages[{s}].xy", f"<{len(xy)} points>", f"the instance has {M} UAVs")
-        serve = []
-        for i, pair in enumerate(raw.get("serve", [])):
-            if not isinstance(pair, (list, tuple)) or len(pair) != 2:
-                raise UnreadableInput(f"stages[{s}].serve[{i}]", pair, "expected [uav, cp]")
-            serve.append(
-                (
-                    _uav(pair[0], f"stages[{s}].serve[{i}][0]", instance),
-                    _cp(pair[1], f"stages[{s}].serve[{i}][1]", instance),
-                )
-            )
-        tree = []
-        for i, edge in enumerate(raw.get("tree", [])):
-            if not isinstance(edge, (list, tuple)) or len(edge) != 2:
-                raise UnreadableInput(f"stages[{s}].tree[{i}]", edge, "expected [node, node]")
-            a = integer(edge[0], f"stages[{s}].tree[{i}][0]", UnreadableInput)
-            b = integer(edge[1], f"stages[{s}].tree[{i}][1]", UnreadableInput)
-            for node in (a, b):
-                if not 0 <= node <= M:
-                    raise UnreadableInput(
-                        f"stages[{s}].tree[{i}]", edge, f"no such node; nodes are 0 (BS) to {M}"
-                    )
-            tree.append((a, b))
+        at = f"stages[{s}]"
+        serve = _pairs(raw.get("serve", []), f"{at}.serve", "[uav, cp]")
+        for i, (m, k) in enumerate(serve):
+            _uav(m, f"{at}.serve[{i}][0]", instance)
+            _cp(k, f"{at}.serve[{i}][1]", instance)
+        tree = _pairs(raw.get("tree", []), f"{at}.tree", "[node, node]")
+        for i, edge in enumerate(tree):
+            if not all(0 <= node <= M for node in edge):
+                raise UnreadableInput(f"{at}.tree[{i}]", list(edge), f"no such node; nodes are 0 (BS) to {M}")
         stages.append(Stage(xy=xy, serve=tuple(serve), tree=tuple(tree)))
     known = ("method", "assignment", "stages", "completion_time")
     return StagePlan(
@@ -427,13 +443,13 @@ def load_plan(path: str | Path, instance: Instance) -> Plan | StagePlan:
     """Read a timed plan or a stage plan file (told apart by ``stages``)."""
     data = read_json(path, UnreadableInput)
     if isinstance(data, Mapping) and "stages" in data:
-        return stage_plan_from_dict(data, instance)
-    return plan_from_dict(data, instance)
+        return stage_plan_from_dict(data, instance, where=str(path))
+    return plan_from_dict(data, instance, where=str(path))
 
 
-def save_plan(plan: Plan | StagePlan, path: str | Path) -> None:
-    """Write a plan or stage plan file."""
-    write_json(plan.to_dict(), path)
+def save_plan(plan: Plan | StagePlan, path: str | Path, flag: str | None = None) -> None:
+    """Write a plan or stage plan file (atomically; ``flag`` names the option in errors)."""
+    write_json(plan.to_dict(), path, flag)
 
 
 def tree_paths(edges, num_uavs: int) -> list[list[tuple[int, int]]] | None:

@@ -42,12 +42,22 @@ from typing import Any
 import numpy as np
 
 from seamless.instance import Instance
+from seamless.limits import DIST_TOL, TIME_TOL
 from seamless.plan import Plan, StagePlan, union_length
 
-__all__ = ["DIST_TOL", "TIME_TOL", "Violation", "Margins", "Report", "verify"]
+__all__ = ["DIST_TOL", "TIME_TOL", "Violation", "Margins", "Report", "verify", "fixed"]
 
-DIST_TOL = 1e-3
-TIME_TOL = 1e-6
+#: Most halvings of the margin bisection. From the widest bracket the supported
+#: sizes allow (seamless.limits: under 4e8 m) to DIST_TOL / 4 takes 41; the
+#: bound matters only for plans made in a program beyond those sizes.
+MAX_BISECTIONS = 200
+
+
+def fixed(x: float, digits: int = 3) -> str:
+    """``x`` with ``digits`` decimals, never as ``-0.000``: a value that rounds to
+    zero is within the tolerances, and a minus sign would read as a violation."""
+    text = f"{x:.{digits}f}"
+    return text[1:] if text.startswith("-") and float(text) == 0 else text
 
 
 @dataclass(frozen=True)
@@ -129,11 +139,11 @@ class Report:
     def summary(self) -> str:
         """A few lines for people."""
         head = "feasible" if self.feasible else f"INFEASIBLE ({len(self.violations)} violations)"
-        lines = [f"{head}; completion time {self.completion_time:.3f} s"]
+        lines = [f"{head}; completion time {fixed(self.completion_time)} s"]
         for v in self.violations:
-            lines.append(f"  {v.kind} at t={v.t:.3f} s, UAVs {list(v.uavs)}, amount {v.amount:.6g}: {v.detail}")
+            lines.append(f"  {v.kind} at t={fixed(v.t)} s, UAVs {list(v.uavs)}, amount {v.amount:.6g}: {v.detail}")
         m = self.margins
-        fmt = lambda x: "n/a" if x is None else f"{x:.3f}"  # noqa: E731
+        fmt = lambda x: "n/a" if x is None else fixed(x)  # noqa: E731
         lines.append(
             f"  margins: r_u2b {fmt(m.u2b)} m, r_u2u {fmt(m.u2u)} m, d_safe {fmt(m.d_safe)} m, "
             f"speed {fmt(m.speed)} m/s, data {fmt(m.data)} s"
@@ -413,8 +423,10 @@ class _Pieces:
         lo, hi = (0.0, r) if ok(0.0) else (-scale, 0.0)
         if not ok(lo):
             return None  # this range alone cannot restore the backhaul
-        while hi - lo > DIST_TOL / 4:
+        for _ in range(MAX_BISECTIONS):  # bounded: at a huge scale the step may be below one ulp
             mid = 0.5 * (lo + hi)
+            if hi - lo <= DIST_TOL / 4 or not lo < mid < hi:
+                break
             lo, hi = (mid, hi) if ok(mid) else (lo, mid)
         return lo
 

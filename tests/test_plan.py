@@ -103,3 +103,52 @@ def test_tree_paths():
     # BS 0 - UAV 2 - UAV 1, and UAV 3 straight to the BS
     assert tree_paths([(1, 2), (0, 2), (3, 0)], 3) == [[(2, 1), (0, 2)], [(0, 2)], [(0, 3)]]
     assert tree_paths([(1, 2)], 2) is None  # the BS is cut off
+
+
+# -- issue 11: wrong shapes are unreadable, never a TypeError ------------------------------------
+STAGES = {"stages": [{"xy": [[1200.0, 800.0], [300.0, 200.0]], "serve": [[0, 0]], "tree": [[0, 1], [1, 2]]}]}
+
+
+@pytest.mark.parametrize(
+    "key, value, match",
+    [
+        ("serve", 7, r"stages\[0\]\.serve = 7: expected a list of \[uav, cp\] pairs"),
+        ("serve", None, r"stages\[0\]\.serve = None"),
+        ("serve", [[0]], r"stages\[0\]\.serve\[0\] = \[0\]: expected \[uav, cp\]"),
+        ("serve", [{"uav": 0}], r"stages\[0\]\.serve\[0\]"),
+        ("serve", [["a", 0]], r"stages\[0\]\.serve\[0\]\[0\] = 'a'"),
+        ("tree", 5, r"stages\[0\]\.tree = 5: expected a list of \[node, node\] pairs"),
+        ("tree", None, r"stages\[0\]\.tree = None"),
+        ("tree", [[0, 1, 2]], r"stages\[0\]\.tree\[0\]"),
+        ("xy", 7, r"stages\[0\]\.xy = 7: expected a list of points"),
+        ("xy", [[1e300, 0.0], [0.0, 0.0]], r"stages\[0\]\.xy\[0\]\[0\] = 1e\+300: beyond the supported 1e\+08 m"),
+    ],
+)
+def test_stage_plans_of_the_wrong_shape_are_unreadable(tmp_path, key, value, match):
+    d = json.loads(json.dumps(STAGES))
+    d["stages"][0][key] = value
+    with pytest.raises(UnreadableInput, match=match):
+        load_plan(write(tmp_path, d), INSTANCE)
+
+
+@pytest.mark.parametrize(
+    "edit, match",
+    [
+        (lambda d: d["uavs"][0].update(t=5), r"uavs\[0\]\.t = 5: expected a list of times"),
+        (lambda d: d["uavs"][0].update(xy=None), r"uavs\[0\]\.xy = None: expected a list of points"),
+        (lambda d: d.update(collect={}), "collect = {}: expected a list of intervals"),
+        (lambda d: d["uavs"][1].update(t=[0.0, 1e300]), r"uavs\[1\]\.t\[1\] = 1e\+300: beyond the supported 1e\+10 s"),
+        (lambda d: d["uavs"][1].update(xy=[[1e300, 0], [1e300, 0]]), r"uavs\[1\]\.xy\[0\]\[0\] = 1e\+300"),
+    ],
+)
+def test_timed_plans_of_the_wrong_shape_are_unreadable(tmp_path, edit, match):
+    d = json.loads(json.dumps(MODEL_PLAN))
+    edit(d)
+    with pytest.raises(UnreadableInput, match=match):
+        load_plan(write(tmp_path, d), INSTANCE)
+
+
+def test_an_instance_given_as_the_plan_is_named(tmp_path):
+    p = write(tmp_path, INSTANCE.to_dict(), "inst.json")
+    with pytest.raises(UnreadableInput, match=r"plan = '.*inst\.json': looks like a CP instance, not a plan"):
+        load_plan(p, INSTANCE)

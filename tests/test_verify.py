@@ -7,13 +7,19 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
+from seamless.errors import InputError
 from seamless.instance import CP, Instance
 from seamless.plan import Collection, Plan, Stage, StagePlan, Trajectory
 from seamless.verify import verify
 from tests import oracle
 
 
-def make_instance(cps=(), num_uavs=2, r=1000.0, r_u2b=None, v_max=100.0, d_safe=30.0) -> Instance:
+#: A CP at the BS that needs no collection: an instance has at least one CP (K = 0 is refused),
+#: and this one leaves a test of the backhaul or of separation what it was.
+IDLE_CP = CP((0.0, 0.0), 0.0, 0)
+
+
+def make_instance(cps=(IDLE_CP,), num_uavs=2, r=1000.0, r_u2b=None, v_max=100.0, d_safe=30.0) -> Instance:
     return Instance(
         name="test",
         bs=(0.0, 0.0),
@@ -50,6 +56,11 @@ def relay_swap_plan() -> Plan:
             ([0, 30, 60], [[1800, 0], [0, 900], [1800, 0]]),
         ]
     )
+
+
+def test_an_instance_without_cps_is_refused():
+    with pytest.raises(InputError, match=r"cps = \[\]: an instance needs at least one CP"):
+        make_instance(cps=())
 
 
 def test_relay_swap_is_connected_at_every_knot():
@@ -208,6 +219,8 @@ def banded_stage_plans(draw):
                 cps.append(CP(xy[s][m], hovers[s * M + m], m))
         tree = [(0, 1)] + [(m, m + 1) for m in range(1, M)]
         stages.append(Stage(np.array(xy[s]), tuple(serve), tuple(tree)))
+    if not cps:  # nothing served: an instance still has a CP, one that needs no collection
+        cps.append(CP(BS, 0.0, 0))
     inst = Instance(
         name="banded", bs=BS, num_uavs=M, r_u2u=R_U2U, r_u2b=R_U2B, v_max=30.0, d_safe=D_SAFE,
         cps=tuple(cps),
@@ -291,3 +304,34 @@ def test_u2b_margin_is_the_tightest_shrink(case):
     pos = oracle.positions(plan, times)
     # shrinking by the margin keeps every sample connected
     assert oracle.connected(inst, pos, shrink_u2b=m - 2e-3).all()
+
+
+# -- issue 11: the margin bisection at huge scales, and how margins print -------------------------
+def test_margin_bisection_ends_at_any_scale():
+    """A plan made in a program is not checked against the supported sizes; at 1e15 m one ulp
+    is above the bisection's step, which used to loop for ever."""
+    import signal
+
+    def hang(*_):
+        raise AssertionError("verify did not return within 10 s")
+
+    far = 1e15
+    plan = make_plan([([0, 10], [[far, 0], [far, 0]]), ([0, 10], [[0, 100], [0, 100]])])
+    old = signal.signal(signal.SIGALRM, hang)
+    signal.alarm(10)
+    try:
+        report = verify(make_instance(), plan)
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, old)
+    assert not report.feasible and "backhaul" in kinds(report)
+    assert report.margins.u2b == pytest.approx(-(far - 1000.0), rel=1e-9)
+
+
+def test_margins_within_the_tolerance_never_print_as_minus_zero():
+    from seamless.verify import Margins, Report, fixed
+
+    assert fixed(-0.0004) == "0.000" and fixed(-0.0) == "0.000" and fixed(-0.0006) == "-0.001"
+    assert fixed(1.23456) == "1.235" and fixed(-2.5, 1) == "-2.5"
+    text = Report(True, 10.0, (), Margins(u2b=-0.0002, u2u=-0.0, d_safe=0.0, speed=-1e-9, data=None)).summary()
+    assert "-0.000" not in text and "r_u2b 0.000 m" in text and "speed 0.000 m/s" in text
