@@ -13,7 +13,9 @@ import numpy as np
 
 from seamless.channel import Radii, radii
 from seamless.clustering import Clustering, cluster_sns
+from seamless.errors import InputError
 from seamless.instance import CP, Instance
+from seamless.limits import MAX_UAVS
 from seamless.regions import num_uavs_needed, region_index
 from seamless.scenario import Scenario, params_to_dict
 
@@ -45,8 +47,18 @@ def build_instance(scenario: Scenario, name: str | None = None, seed: int | None
     p = scenario.params
     rad = radii(p)
     seed = scenario.seed if seed is None else seed
-    cl = cluster_sns(scenario, rad.g2u, seed=seed)
     bs = np.asarray(p.bs, dtype=float)
+    # Every SN lies within r_G2U of its CP, so the farthest CP is at least this far
+    # from the BS: refuse a scenario that needs too many UAVs before clustering it.
+    far = float(np.max(np.linalg.norm(scenario.sns_xy - bs, axis=1))) - rad.g2u
+    at_least = num_uavs_needed([far], rad.u2b, rad.u2u)
+    if at_least > MAX_UAVS:
+        raise InputError(
+            "num_uavs", at_least,
+            f"the SNs lie up to {far + rad.g2u:.0f} m from the BS; their CPs need at least this many UAVs "
+            f"(eq. 17), more than the supported {MAX_UAVS}",
+        )
+    cl = cluster_sns(scenario, rad.g2u, seed=seed)
     dist = np.linalg.norm(cl.centroids - bs, axis=1)
     M = num_uavs_needed(dist, rad.u2b, rad.u2u)
     cps = tuple(

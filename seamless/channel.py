@@ -25,6 +25,7 @@ from numpy.typing import ArrayLike
 from scipy.optimize import brentq
 
 from seamless.errors import InputError
+from seamless.limits import MAX_LENGTH
 from seamless.scenario import ScenarioParams
 
 __all__ = [
@@ -44,7 +45,7 @@ __all__ = [
 #: Absolute tolerance (m) of the root finder for the radii.
 RADIUS_XTOL = 1e-4
 
-_MAX_BRACKET = 1e12  # m; beyond this the search for a bracket gives up
+_MAX_BRACKET = MAX_LENGTH  # m; beyond this the search for a bracket gives up (seamless.limits)
 
 
 def _distances(r: ArrayLike, name: str) -> np.ndarray:
@@ -60,7 +61,8 @@ def _out(x: np.ndarray) -> float | np.ndarray:
 
 def _p_los(r: np.ndarray, height: float, params: ScenarioParams) -> np.ndarray:
     theta = np.degrees(np.arctan2(height, r))  # elevation angle; 90 degrees at r = 0
-    return 1.0 / (1.0 + params.a * np.exp(-params.b * (theta - params.a)))
+    with np.errstate(over="ignore"):  # exp overflowing to inf gives the right limit, P_LoS = 0
+        return 1.0 / (1.0 + params.a * np.exp(-params.b * (theta - params.a)))
 
 
 def _gain(r: np.ndarray, height: float, params: ScenarioParams) -> np.ndarray:
@@ -126,7 +128,8 @@ def _radius(
     """Root of ``SNR(r) = threshold`` for an SNR falling strictly in ``r``."""
 
     def f(r: float) -> float:  # in dB: well scaled over the whole bracket
-        return 10.0 * np.log10(snr(r)) - threshold_db
+        with np.errstate(divide="ignore"):  # an SNR that underflows to 0 is -inf dB
+            return 10.0 * np.log10(snr(r)) - threshold_db
 
     f0 = f(0.0)
     if f0 <= 0.0:
@@ -141,8 +144,8 @@ def _radius(
         if hi > _MAX_BRACKET:
             raise InputError(
                 field, threshold_db,
-                f"{link} SNR stays above the threshold up to r = {_MAX_BRACKET:g} m; "
-                "no bracket for the coverage radius",
+                f"{link} SNR stays above the threshold up to r = {_MAX_BRACKET:g} m, "
+                "the largest supported distance (seamless.limits)",
             )
     lo = hi / 2.0 if hi > 1.0 else 0.0
     return float(brentq(f, lo, hi, xtol=RADIUS_XTOL))
@@ -178,8 +181,21 @@ def r_u2u(params: ScenarioParams) -> float:
     """UAV-UAV coverage radius (m), closed form below eq. (6).
 
     ``r_U2U = sqrt(P_u beta_0 / (sigma^2 gamma_U2U^th))``.
+
+    Raises
+    ------
+    InputError
+        Naming ``r_u2u`` when the radius is beyond the largest supported
+        distance, ``seamless.limits.MAX_LENGTH``.
     """
-    return float(np.sqrt(params.p_u * params.beta_0 / (params.noise_w * params.gamma_u2u)))
+    r = float(np.sqrt(params.p_u * params.beta_0 / (params.noise_w * params.gamma_u2u)))
+    if not r <= MAX_LENGTH:
+        raise InputError(
+            "r_u2u", r,
+            f"the UAV-UAV radius of p_u, beta_0_db, noise_dbm and gamma_u2u_db is beyond "
+            f"the largest supported distance, {MAX_LENGTH:g} m (seamless.limits)",
+        )
+    return r
 
 
 @dataclass(frozen=True)

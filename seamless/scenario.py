@@ -24,7 +24,10 @@ from typing import Any
 import numpy as np
 
 from seamless.errors import InputError
-from seamless.jsonio import integer, mapping, number, point, read_json
+from seamless.jsonio import at_most, integer, kind_of, mapping, number, point, read_json
+from seamless.jsonio import seed as _seed_value
+from seamless.limits import MAX_DB, MAX_KMEANS_N_INIT, MAX_LENGTH, MAX_SNS
+from seamless.outputs import write_output
 
 __all__ = [
     "CLUSTERING_METHODS",
@@ -36,9 +39,11 @@ __all__ = [
     "scenario_from_dict",
     "params_to_dict",
     "params_from_dict",
+    "scenario_text",
     "save_scenario",
     "load_scenario",
     "load_params",
+    "seed_from_dict",
 ]
 
 #: Clustering methods understood by :func:`seamless.clustering.cluster_sns`.
@@ -48,6 +53,8 @@ CLUSTERING_METHODS: tuple[str, ...] = ("kmeans", "balanced")
 _INT_FIELDS = ("num_sns", "n_th", "kmeans_n_init")
 _POINT_FIELDS = ("bs",)
 _STR_FIELDS = ("clustering",)
+_LENGTH_FIELDS = ("area_x", "area_y", "altitude", "bs_height", "d_safe")
+_DB_FIELDS = ("noise_dbm", "gamma_g2u_db", "gamma_u2u_db", "gamma_u2b_db", "beta_0_db")
 
 
 def _db_to_linear(db: float) -> float:
@@ -158,6 +165,19 @@ class ScenarioParams:
             else:
                 normal = number(value, f.name)
             object.__setattr__(self, f.name, normal)
+
+        # Sizes far beyond any supported (seamless.limits), before anything overflows.
+        for name in _LENGTH_FIELDS:
+            at_most(getattr(self, name), MAX_LENGTH, name, "m")
+        for i in (0, 1):
+            at_most(self.bs[i], MAX_LENGTH, f"bs[{i}]", "m")
+        for name in _DB_FIELDS:
+            at_most(getattr(self, name), MAX_DB, name, "dB")
+        if self.num_sns > MAX_SNS:
+            raise InputError("num_sns", self.num_sns, f"more than the supported {MAX_SNS} SNs")
+        if self.kmeans_n_init > MAX_KMEANS_N_INIT:
+            raise InputError("kmeans_n_init", self.kmeans_n_init,
+                             f"more than the supported {MAX_KMEANS_N_INIT} restarts")
 
         positive = ("area_x", "area_y", "bits", "altitude", "v_max", "bandwidth", "p_u", "p_s")
         for name in positive:
@@ -272,7 +292,7 @@ class Scenario:
         if p.num_sns != len(xy):
             raise InputError("num_sns", p.num_sns, f"does not match the {len(xy)} SNs given")
         if self.seed is not None:
-            object.__setattr__(self, "seed", _seed(self.seed))
+            object.__setattr__(self, "seed", _seed_value(self.seed))
         xy.setflags(write=False)
         bits.setflags(write=False)
         object.__setattr__(self, "sns_xy", xy)
@@ -296,13 +316,6 @@ class Scenario:
     __hash__ = None  # type: ignore[assignment]
 
 
-def _seed(value: Any) -> int:
-    """A seed: a non-negative integer (numpy integers accepted)."""
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
-        raise InputError("seed", value, "expected a non-negative integer or None")
-    return int(value)
-
-
 def generate_scenario(params: ScenarioParams | None = None, seed: int | None = None) -> Scenario:
     """Draw ``params.num_sns`` SNs uniformly in the region.
 
@@ -320,7 +333,7 @@ def generate_scenario(params: ScenarioParams | None = None, seed: int | None = N
         Every SN holds ``params.bits`` bits.
     """
     params = ScenarioParams() if params is None else params
-    seed = None if seed is None else _seed(seed)
+    seed = None if seed is None else _seed_value(seed)
     rng = np.random.default_rng(seed)
     n = params.num_sns
     xy = np.column_stack([rng.uniform(0.0, params.area_x, n), rng.uniform(0.0, params.area_y, n)])
@@ -348,7 +361,10 @@ def scenario_to_dict(scenario: Scenario) -> dict[str, Any]:
     return d
 
 
-def _check_names(data: Mapping[str, Any]) -> None:
+def _check_names(data: Mapping[str, Any], where: str) -> None:
+    kind = kind_of(data)
+    if kind not in (None, "a scenario file"):
+        raise InputError("scenario", where, f"looks like {kind}, not a scenario or its parameters")
     known = PARAM_NAMES + ("sns", "seed")
     for name in data:
         if name not in known:
@@ -381,6 +397,8 @@ def _parse_sns(value: Any) -> tuple[np.ndarray, np.ndarray]:
         raise InputError("sns", value, "expected a list of {\"xy\": [x, y], \"bits\": Q}")
     if not value:
         raise InputError("sns", value, "a scenario needs at least one SN")
+    if len(value) > MAX_SNS:
+        raise InputError("sns", f"<{len(value)} SNs>", f"more than the supported {MAX_SNS} SNs")
     xy = np.empty((len(value), 2))
     bits = np.empty(len(value))
     for i, entry in enumerate(value):
@@ -406,22 +424,30 @@ def _params_with_sns(data: Mapping[str, Any], num_given: int | None) -> Scenario
     return ScenarioParams(**kwargs)
 
 
-def params_from_dict(data: Mapping[str, Any]) -> ScenarioParams:
+def seed_from_dict(data: Mapping[str, Any]) -> int | None:
+    """The ``"seed"`` of a scenario or config file: a non-negative integer, or ``None``
+    when absent or ``null``."""
+    value = data.get("seed")
+    return None if value is None else _seed_value(value)
+
+
+def params_from_dict(data: Mapping[str, Any], where: str = "the scenario") -> ScenarioParams:
     """Parameters from a flat dict; unknown names are an error.
 
-    ``"sns"`` and ``"seed"`` are accepted and not returned; when ``"sns"`` is
-    present it is checked and ``num_sns`` is taken from its length (a
-    ``num_sns`` in the dict must then agree).
+    ``"sns"`` and ``"seed"`` are checked and not returned; when ``"sns"`` is
+    present ``num_sns`` is taken from its length (a ``num_sns`` in the dict
+    must then agree). ``where`` names the file in errors about the whole of it.
     """
     data = mapping(data, "scenario")
-    _check_names(data)
+    _check_names(data, where)
+    seed_from_dict(data)
     num_given = None
     if "sns" in data:
         num_given = len(_parse_sns(data["sns"])[0])
     return _params_with_sns(data, num_given)
 
 
-def scenario_from_dict(data: Mapping[str, Any]) -> Scenario:
+def scenario_from_dict(data: Mapping[str, Any], where: str = "the scenario") -> Scenario:
     """A scenario from the flat JSON object of a scenario file.
 
     Missing parameters take the paper's values; ``"sns"`` is required;
@@ -434,31 +460,31 @@ def scenario_from_dict(data: Mapping[str, Any]) -> Scenario:
         On an unknown name, a wrong type or an out-of-domain value.
     """
     data = mapping(data, "scenario")
-    _check_names(data)
+    _check_names(data, where)
     if "sns" not in data:
         raise InputError("sns", None,
-                         "missing: a scenario lists its SNs (use load_params for parameters only)")
+                         f"missing in {where}: a scenario lists its SNs (use load_params for parameters only)")
     xy, bits = _parse_sns(data["sns"])
     params = _params_with_sns(data, len(xy))
-    seed = data.get("seed")
-    if seed is not None:
-        seed = integer(seed, "seed")
-    return Scenario(params, xy, bits, seed)
+    return Scenario(params, xy, bits, seed_from_dict(data))
 
 
-def save_scenario(scenario: Scenario, path: str | Path) -> None:
-    """Write a scenario file (parameters first, one SN a line).
+def scenario_text(scenario: Scenario) -> str:
+    """The text of a scenario file (parameters first, one SN a line).
 
-    Floats are written with ``repr`` precision, so that
-    ``load_scenario(path) == scenario``.
+    Floats are written with ``repr`` precision, so that the file reads back
+    as ``scenario``.
     """
     d = scenario_to_dict(scenario)
     sns = d.pop("sns")
     head = ",\n".join(f"  {json.dumps(k)}: {json.dumps(v)}" for k, v in d.items())
     body = ",\n".join(f"    {json.dumps(s)}" for s in sns)
-    p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    p.write_text("{\n" + head + ',\n  "sns": [\n' + body + "\n  ]\n}\n")
+    return "{\n" + head + ',\n  "sns": [\n' + body + "\n  ]\n}\n"
+
+
+def save_scenario(scenario: Scenario, path: str | Path, flag: str | None = None) -> None:
+    """Write a scenario file (:func:`scenario_text`), atomically; ``load_scenario(path) == scenario``."""
+    write_output(path, scenario_text(scenario), flag)
 
 
 def load_scenario(path: str | Path) -> Scenario:
@@ -470,7 +496,7 @@ def load_scenario(path: str | Path) -> Scenario:
         On an unreadable or malformed file (naming the file and the position
         of the JSON error) and on any invalid content.
     """
-    return scenario_from_dict(mapping(read_json(path), str(path)))
+    return scenario_from_dict(mapping(read_json(path), str(path)), where=str(path))
 
 
 def load_params(path: str | Path) -> ScenarioParams:
@@ -478,6 +504,7 @@ def load_params(path: str | Path) -> ScenarioParams:
 
     The file may also be a full scenario file: then its SNs are checked, not
     returned, and ``num_sns`` is set from their number; ``"seed"`` is
-    accepted and ignored. Use :func:`load_scenario` to keep the SNs.
+    checked, not returned (:func:`seed_from_dict`). Use :func:`load_scenario`
+    to keep the SNs.
     """
-    return params_from_dict(mapping(read_json(path), str(path)))
+    return params_from_dict(mapping(read_json(path), str(path)), where=str(path))

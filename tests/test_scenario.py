@@ -176,3 +176,48 @@ def test_no_sns():
 def test_params_frozen():
     with pytest.raises(dataclasses.FrozenInstanceError):
         ScenarioParams().altitude = 3.0  # type: ignore[misc]
+
+
+# -- issue 11: sizes far beyond the supported, and the seed of a file -------------------------
+@pytest.mark.parametrize(
+    ("field", "value", "match"),
+    [
+        ("beta_0_db", 1e6, "beyond the supported 300 dB"),
+        ("noise_dbm", -1e6, "beyond the supported 300 dB"),
+        ("num_sns", 100_000_000, "more than the supported 1000000 SNs"),
+        ("num_sns", 10**400, "more than the supported 1000000 SNs"),
+        ("area_x", 1e300, r"beyond the supported 1e\+08 m"),
+        ("kmeans_n_init", 10**9, "more than the supported 1000 restarts"),
+    ],
+)
+def test_sizes_far_beyond_the_supported_are_refused(field, value, match):
+    with pytest.raises(InputError, match=match):
+        ScenarioParams(**{field: value})
+
+
+def test_radii_beyond_the_supported_distance_are_refused():
+    from seamless.channel import radii
+
+    with pytest.raises(InputError, match=r"r_u2u = .*: the UAV-UAV radius .* beyond the largest supported distance"):
+        radii(ScenarioParams(p_u=1e300))
+    with pytest.raises(InputError, match=r"gamma_u2b_db = -300.0: UAV-BS SNR stays above the threshold up to r = 1e\+08"):
+        radii(ScenarioParams(gamma_u2b_db=-300.0))
+
+
+def test_too_many_uavs_are_refused_before_clustering():
+    from seamless.build import build_instance
+
+    # 60 km square: eq. (17) needs far more than 64 UAVs for its far corner
+    sc = generate_scenario(ScenarioParams(area_x=6e5, area_y=6e5, num_sns=50), seed=0)
+    with pytest.raises(InputError, match="more than the supported 64"):
+        build_instance(sc)
+
+
+@pytest.mark.parametrize("value", [-3, "abc", 1.5, True])
+def test_a_bad_seed_in_a_file_is_refused(tmp_path, value):
+    path = tmp_path / "cfg.json"
+    path.write_text(json.dumps({"num_sns": 30, "seed": value}))
+    with pytest.raises(InputError, match=re.escape(f"seed = {value!r}: expected a non-negative integer")):
+        load_params(path)
+    with pytest.raises(InputError, match=re.escape(f"seed = {value!r}: expected a non-negative integer")):
+        scenario_from_dict({"seed": value, "sns": [{"xy": [1.0, 1.0], "bits": 1.0}]})
