@@ -1,14 +1,17 @@
 """The ``seamless`` command line.
 
 Every subcommand has ``--help``. Bad input ends in one line on standard error
-and exit status 2; ``verify`` exits 0 for a feasible plan and 1 for an
-infeasible one.
+and exit status 2 (an output that cannot be written included; nothing is then
+left behind); ``verify`` exits 0 for a feasible plan and 1 for an infeasible
+one. When the reader of standard output goes away (``| head -1``) a command
+stops quietly with status 141.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -20,6 +23,8 @@ from seamless.errors import InputError
 __all__ = ["main", "register"]
 
 EXIT_OK, EXIT_INFEASIBLE, EXIT_INPUT = 0, 1, 2
+#: Status after the reader of standard output went away: 128 + SIGPIPE, as a shell reports it.
+EXIT_BROKEN_PIPE = 141
 
 # Subcommands other modules add: name -> (add_arguments, run). Kept here so that
 # the core does not import the planners; heuristics and formulations register.
@@ -42,10 +47,16 @@ def _dump(obj: Any) -> None:
 
 # -- scenario ---------------------------------------------------------------
 def _add_scenario(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--config", type=Path, help="JSON file of scenario parameters (and optionally SNs)")
-    p.add_argument("--seed", type=int, default=0, help="seed of SN placement and clustering (default 0)")
+    p.add_argument("--config", type=Path,
+                   help='JSON file of scenario parameters (MODEL.md section 1), optionally with its SNs ("sns") '
+                        'and a "seed"; an unknown field is an error')
+    p.add_argument("--seed", type=int,
+                   help="seed of SN placement and clustering (default: the config's \"seed\", else 0; "
+                        "given, it overrides the config's)")
     p.add_argument("--num-sns", type=int, help="number of SNs (overrides the config)")
-    p.add_argument("--out", type=Path, default=Path("out/scenario"), help="output folder (default out/scenario)")
+    p.add_argument("--out", type=Path, default=Path("out/scenario"),
+                   help="output folder of scenario.json, instance.json and scenario.png (default out/scenario); "
+                        "all three are written or none")
     p.add_argument("--json", action="store_true", help="print one JSON object")
 
 
@@ -53,34 +64,40 @@ def _run_scenario(args: argparse.Namespace) -> int:
     import dataclasses
 
     from seamless.build import build_instance
-    from seamless.instance import save_instance
-    from seamless.jsonio import read_json
-    from seamless.plotting import plot_scenario, save
+    from seamless.jsonio import json_text, mapping, read_json
+    from seamless.outputs import check_output, write_outputs
+    from seamless.plotting import close, plot_scenario, png_writer
     from seamless.scenario import (
-        ScenarioParams, generate_scenario, load_params, load_scenario, save_scenario,
+        ScenarioParams, generate_scenario, params_from_dict, scenario_from_dict, scenario_text, seed_from_dict,
     )
 
     t0 = time.perf_counter()
-    if args.config is not None and "sns" in read_json(args.config):
+    files = [args.out / name for name in ("scenario.json", "instance.json", "scenario.png")]
+    for f in files:  # refuse an unwritable folder before clustering
+        check_output(f, "--out")
+    data = mapping(read_json(args.config), str(args.config)) if args.config is not None else {}
+    config_seed = seed_from_dict(data)
+    seed = args.seed if args.seed is not None else config_seed if config_seed is not None else 0
+    if "sns" in data:
         if args.num_sns is not None:
             raise InputError("--num-sns", args.num_sns, f"the config {args.config} fixes its SNs")
-        scenario = load_scenario(args.config)
-        scenario = dataclasses.replace(scenario, seed=args.seed)
+        scenario = dataclasses.replace(scenario_from_dict(data, where=str(args.config)), seed=seed)
     else:
-        params = load_params(args.config) if args.config is not None else ScenarioParams()
+        params = params_from_dict(data, where=str(args.config)) if data else ScenarioParams()
         if args.num_sns is not None:
             params = dataclasses.replace(params, num_sns=args.num_sns)
-        scenario = generate_scenario(params, seed=args.seed)
+        scenario = generate_scenario(params, seed=seed)
     built = build_instance(scenario)
     inst = built.instance
-    args.out.mkdir(parents=True, exist_ok=True)
-    save_scenario(scenario, args.out / "scenario.json")
-    save_instance(inst, args.out / "instance.json")
     ax = plot_scenario(scenario.sns_xy, built.clustering.labels, inst,
-                       title=f"{scenario.num_sns} SNs, K = {inst.num_cps} CPs, M = {inst.num_uavs} UAVs (seed {args.seed})")
-    save(ax, args.out / "scenario.png")
+                       title=f"{scenario.num_sns} SNs, K = {inst.num_cps} CPs, M = {inst.num_uavs} UAVs (seed {seed})")
+    try:
+        write_outputs(zip(files, (scenario_text(scenario), json_text(inst.to_dict()), png_writer(ax)),
+                          ("--out",) * 3))
+    finally:
+        close(ax)
     summary = {
-        "seed": args.seed,
+        "seed": seed,
         "num_sns": scenario.num_sns,
         "r_g2u": built.radii.g2u,
         "r_u2u": built.radii.u2u,
@@ -99,7 +116,7 @@ def _run_scenario(args: argparse.Namespace) -> int:
         _dump(summary)
     else:
         print(
-            f"{summary['num_sns']} SNs -> K = {summary['num_cps']} CPs ({summary['clustering']}, "
+            f"{summary['num_sns']} SNs (seed {seed}) -> K = {summary['num_cps']} CPs ({summary['clustering']}, "
             f"{summary['clustering_rounds']} rounds), M = {summary['num_uavs']} UAVs "
             f"(CPs per UAV {summary['cps_per_uav']})\n"
             f"radii: r_G2U {summary['r_g2u']:.2f} m, r_U2U {summary['r_u2u']:.2f} m, "
@@ -137,34 +154,89 @@ def _add_plot(p: argparse.ArgumentParser) -> None:
     p.add_argument("plan", type=Path, nargs="?", help="timed plan or stage plan (JSON)")
     p.add_argument("--out", type=Path, required=True, help="PNG file to write")
     p.add_argument("--scenario", type=Path, help="scenario file: draw its SNs too")
-    p.add_argument("--times", type=float, nargs="+", help="instants (s) at which to draw the backhaul links")
+    p.add_argument("--times", type=float, nargs="+",
+                   help="instants (s, within [0, T]) at which to draw the backhaul links "
+                        "(default 0.2 T, 0.5 T and 0.8 T); needs a plan")
 
 
 def _run_plot(args: argparse.Namespace) -> int:
     import numpy as np
 
     from seamless.instance import load_instance
-    from seamless.plan import load_plan
+    from seamless.outputs import check_output
+    from seamless.plan import StagePlan, load_plan
     from seamless.plotting import plot_plan, plot_scenario, save
     from seamless.scenario import load_scenario
 
     if args.out.suffix.lower() != ".png":
         raise InputError("--out", str(args.out), "expected a .png file")
+    check_output(args.out, "--out")
+    if args.times is not None and args.plan is None:
+        raise InputError("--times", args.times, "needs a plan to draw")
     inst = load_instance(args.instance)
     sns = load_scenario(args.scenario).sns_xy if args.scenario else None
     if args.plan is not None:
-        ax = plot_plan(inst, load_plan(args.plan, inst), times=args.times, sns_xy=sns)
+        plan = load_plan(args.plan, inst)
+        if isinstance(plan, StagePlan):
+            plan = plan.to_plan(inst)
+        T = max(float(tr.t[-1]) for tr in plan.uavs)
+        for t in args.times or ():
+            if not 0 <= t <= T:
+                raise InputError("--times", t, f"expected an instant within the mission, [0, {T:.3f}] s")
+        ax = plot_plan(inst, plan, times=args.times, sns_xy=sns)
     else:
+        from scipy.spatial import cKDTree
+
         if sns is None:
             sns = np.empty((0, 2))
         # without a clustering, colour SNs by their nearest CP
-        labels = (
-            np.argmin(np.linalg.norm(sns[:, None, :] - inst.cp_xy[None, :, :], axis=2), axis=1)
-            if len(sns) and inst.num_cps else np.zeros(len(sns), int)
-        )
+        labels = cKDTree(inst.cp_xy).query(sns)[1] if len(sns) else np.zeros(0, int)
         ax = plot_scenario(sns, labels, inst)
-    save(ax, args.out)
+    save(ax, args.out, "--out")
     print(f"wrote {args.out}")
+    return EXIT_OK
+
+
+# -- generate ---------------------------------------------------------------
+#: generate_instance's arguments -> the options that set them (for the errors).
+_GENERATE_FLAGS = {"num_cps": "--k", "num_uavs": "--m", "seed": "--seed", "r_u2u": "--r-u2u", "r_u2b": "--r-u2b",
+                   "v_max": "--v-max", "d_safe": "--d-safe", "hover": "--hover", "fill": "--fill"}
+
+
+def _add_generate(p: argparse.ArgumentParser) -> None:
+    import inspect
+
+    from seamless.generate import generate_instance
+
+    d = {k: v.default for k, v in inspect.signature(generate_instance).parameters.items()}
+    p.add_argument("--k", type=int, required=True, help="number of CPs K")
+    p.add_argument("--m", type=int, required=True, help="number of UAVs M")
+    p.add_argument("--seed", type=int, default=0, help="seed (default 0)")
+    p.add_argument("--r-u2u", type=float, default=d["r_u2u"], help="UAV-UAV range, m (default: the paper's, %(default)s)")
+    p.add_argument("--r-u2b", type=float, default=d["r_u2b"], help="UAV-BS range, m (default: the paper's, %(default)s)")
+    p.add_argument("--v-max", type=float, default=d["v_max"], help="speed limit, m/s (default %(default)s)")
+    p.add_argument("--d-safe", type=float, default=d["d_safe"], help="safety distance, m (default %(default)s)")
+    p.add_argument("--hover", type=float, nargs=2, metavar=("LOW", "HIGH"), default=d["hover"],
+                   help="range of the uniform hover times, s (default %(default)s)")
+    p.add_argument("--fill", type=float, default=d["fill"],
+                   help="CPs lie within this fraction of the rings' reach, in (0, 1] (default %(default)s)")
+    p.add_argument("--name", help="instance name (default gen-kK-mM-sSEED, as the bench configs name it)")
+    p.add_argument("--out", type=Path, help="instance file to write (default out/NAME.json)")
+
+
+def _run_generate(args: argparse.Namespace) -> int:
+    from seamless.generate import generate_instance
+    from seamless.instance import save_instance
+
+    kwargs = dict(r_u2u=args.r_u2u, r_u2b=args.r_u2b, v_max=args.v_max, d_safe=args.d_safe,
+                  hover=tuple(args.hover), fill=args.fill, name=args.name)
+    try:
+        inst = generate_instance(args.k, args.m, args.seed, **kwargs)
+    except InputError as exc:  # name the option, not the argument
+        raise InputError(_GENERATE_FLAGS.get(exc.field, exc.field), exc.value, exc.reason) from None
+    out = args.out if args.out is not None else Path("out") / f"{inst.name}.json"
+    save_instance(inst, out, "--out")
+    print(f"wrote {out} ({inst.name}: K = {inst.num_cps} CPs, M = {inst.num_uavs} UAVs)")
     return EXIT_OK
 
 
@@ -176,6 +248,8 @@ def build_parser() -> argparse.ArgumentParser:
         "scenario": ("make a scenario, cluster it and write its CP instance", _add_scenario, _run_scenario),
         "verify": ("check a plan against an instance in continuous time", _add_verify, _run_verify),
         "plot": ("draw an instance, or a plan on it, as PNG", _add_plot, _run_plot),
+        "generate": ("a seeded random CP instance, the one the bench configs' 'generate' generator makes",
+                     _add_generate, _run_generate),
     }
     _load_extensions()
     commands.update(_EXTRA)
@@ -197,10 +271,26 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        return args.run(args)
+        code = args.run(args)
+        sys.stdout.flush()  # a closed pipe shows here, not in Python's flush at exit
+        return code
     except InputError as exc:
         print(f"seamless {args.command}: error: {exc}", file=sys.stderr)
         return EXIT_INPUT
+    except BrokenPipeError:  # the reader went away (``seamless verify ... | head -1``): stop quietly
+        _silence_stdout()
+        return EXIT_BROKEN_PIPE
+
+
+def _silence_stdout() -> None:
+    """Point standard output at the null device, so that the flush at exit does not fail again."""
+    try:
+        fd = sys.stdout.fileno()
+    except (AttributeError, OSError, ValueError):  # not a real file (captured in a test)
+        return
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, fd)
+    os.close(devnull)
 
 
 if __name__ == "__main__":

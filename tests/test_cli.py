@@ -87,8 +87,97 @@ def test_bad_input_is_one_line_and_status_2(tmp_path, capsys):
     assert exc.value.code == 2
 
 
-@pytest.mark.parametrize("cmd", ["scenario", "verify", "plot"])
+@pytest.mark.parametrize("cmd", ["scenario", "verify", "plot", "generate"])
 def test_every_subcommand_has_help(cmd, capsys):
     with pytest.raises(SystemExit) as exc:
         main([cmd, "--help"])
     assert exc.value.code == 0 and "usage" in capsys.readouterr().out
+
+
+# -- issue 11 ---------------------------------------------------------------------------------
+def _generate_recipes():
+    """Every distinct recipe of the bench configs' 'generate' generator, with the name the runner gives it."""
+    import glob
+
+    from benchmarks.config import load_config
+    from benchmarks.tasks import expand
+
+    seen = {}
+    for cfg in sorted(glob.glob("benchmarks/configs/*.toml")):
+        for t in expand(load_config(cfg)):
+            if t.recipe["generator"] == "generate":
+                seen[json.dumps(t.recipe, sort_keys=True)] = t.recipe
+    return list(seen.values())
+
+
+def test_generate_makes_the_bench_configs_instances(tmp_path, capsys):
+    from benchmarks.tasks import make_instance
+
+    recipes = _generate_recipes()
+    assert len(recipes) >= 10
+    # no config sets the generator's options yet: one recipe that sets them all
+    recipes.append({"generator": "generate", "K": 4, "M": 2, "seed": 7, "name": "gen-k4-m2-s7", "params": {
+        "r_u2u": 2000.5, "r_u2b": 2500.25, "v_max": 12.5, "d_safe": 10.0, "hover": [1.0, 2.0], "fill": 0.5}})
+    flags = {"r_u2u": "--r-u2u", "r_u2b": "--r-u2b", "v_max": "--v-max", "d_safe": "--d-safe", "fill": "--fill"}
+    for r in recipes:
+        argv = ["generate", "--k", str(r["K"]), "--m", str(r["M"]), "--seed", str(r["seed"])]
+        for key, value in r["params"].items():
+            argv += ["--hover", *map(str, value)] if key == "hover" else [flags[key], repr(value)]
+        out = tmp_path / f"{r['name']}.json"
+        assert main(argv + ["--out", str(out)]) == 0
+        assert str(out) in capsys.readouterr().out
+        assert json.loads(out.read_text()) == make_instance(r, r["name"]).to_dict(), r
+
+
+def test_generate_writes_out_name_json_by_default(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert main(["generate", "--k", "5", "--m", "3", "--seed", "0"]) == 0
+    assert capsys.readouterr().out.startswith("wrote out/gen-k5-m3-s0.json (gen-k5-m3-s0: K = 5 CPs, M = 3 UAVs)")
+    inst = json.loads((tmp_path / "out" / "gen-k5-m3-s0.json").read_text())
+    assert inst["name"] == "gen-k5-m3-s0" and len(inst["cps"]) == 5 and inst["num_uavs"] == 3
+    assert main(["generate", "--k", "2", "--m", "1", "--name", "mine"]) == 0
+    assert (tmp_path / "out" / "mine.json").is_file()
+
+
+def test_scenario_honours_the_configs_seed_and_seed_overrides_it(tmp_path, capsys):
+    cfg = tmp_path / "cfg.json"
+    cfg.write_text(json.dumps({**SMALL, "num_sns": 40, "seed": 3}))
+    assert main(["scenario", "--config", str(cfg), "--out", str(tmp_path / "a"), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["seed"] == 3
+    assert json.loads((tmp_path / "a" / "instance.json").read_text())["source"]["seed"] == 3
+    assert main(["scenario", "--config", str(cfg), "--seed", "5", "--out", str(tmp_path / "b"), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["seed"] == 5
+    # without --seed, the scenario file it wrote (seed 3 inside) gives the same instance again
+    assert main(["scenario", "--config", str(tmp_path / "a" / "scenario.json"), "--out", str(tmp_path / "c")]) == 0
+    assert (tmp_path / "c" / "instance.json").read_text() == (tmp_path / "a" / "instance.json").read_text()
+    for bad in (-3, "abc"):
+        cfg.write_text(json.dumps({**SMALL, "seed": bad}))
+        capsys.readouterr()
+        assert main(["scenario", "--config", str(cfg), "--seed", "1", "--out", str(tmp_path / "d")]) == 2
+        assert f"seed = {bad!r}: expected a non-negative integer" in capsys.readouterr().err
+    assert not (tmp_path / "d").exists()
+
+
+def test_scenario_help_says_what_the_seed_does(capsys):
+    with pytest.raises(SystemExit):
+        main(["scenario", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert "default: the config's \"seed\", else 0; given, it overrides the config's" in text
+
+
+@pytest.mark.parametrize("times", ["nan", "inf", "-5", "1e9"])
+def test_plot_refuses_instants_outside_the_mission(tmp_path, capsys, times):
+    inst = tmp_path / "inst.json"
+    inst.write_text(json.dumps({
+        "bs": [0.0, 0.0], "num_uavs": 2, "r_u2u": 3350.0, "r_u2b": 3425.0, "v_max": 30.0,
+        "d_safe": 30.0, "cps": [{"xy": [1200.0, 800.0], "hover": 23.5, "uav": 0}],
+    }))
+    plan = tmp_path / "plan.json"
+    plan.write_text(json.dumps(MODEL_PLAN))
+    png = tmp_path / "x.png"
+    assert main(["plot", str(inst), str(plan), "--out", str(png), "--times", "10", times]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "--times = " in err and "within the mission, [0, 71.574] s" in err
+    assert not png.exists()
+    assert main(["plot", str(inst), str(plan), "--out", str(png), "--times", "0", "71.574"]) == 0
+    assert png.read_bytes()[:4] == b"\x89PNG"
