@@ -14,7 +14,9 @@ message, rather than overflowing, hanging or producing a meaningless answer.
     margin bisection could no longer reach its step (the hang of issue 11).
 ``MAX_TIME`` (hover times, plan times), 1e10 s
     317 years; the float64 spacing at 1e10 s is 1.9e-6 s, about ``TIME_TOL``,
-    so a time tolerance of 1e-6 s still means something.
+    so a time tolerance of 1e-6 s still means something. (A plan longer than
+    that, which takes hover times or distances and speeds near their limits,
+    can be made but not read back.)
 ``MIN_SPEED``, ``MAX_SPEED``, 1e-3 to 3e8 m/s
     From 1 mm/s (crossing 1 km takes 11 days) to the speed of light.
 ``MAX_UAVS``, 64
