@@ -332,7 +332,7 @@ def _pairs(value: Any, field: str, what: str) -> list[tuple[int, int]]:
     """A list of integer pairs (``serve``, ``tree``), unchecked against the instance."""
     out = []
     for i, pair in enumerate(_list(value, field, f"{what} pairs")):
-        if not isinstance(pair, list) or len(pair) != 2:
+        if not isinstance(pair, (list, tuple)) or len(pair) != 2:
             raise UnreadableInput(f"{field}[{i}]", pair, f"expected {what}")
         out.append((integer(pair[0], f"{field}[{i}][0]", UnreadableInput),
                     integer(pair[1], f"{field}[{i}][1]", UnreadableInput)))

@@ -257,7 +257,7 @@ def _bench_configs():
 
 
 # -- running a case ----------------------------------------------------------------------------
-class _Hang(Exception):
+class _Hang(BaseException):  # not an Exception: code that catches those must not swallow it
     pass
 
 
@@ -278,7 +278,7 @@ def run(argv: list[str], capsys) -> Result:
         raise _Hang()
 
     old = signal.signal(signal.SIGALRM, alarm)
-    signal.setitimer(signal.ITIMER_REAL, HANG_S)
+    signal.setitimer(signal.ITIMER_REAL, HANG_S, 1.0)  # and again every second, should it be swallowed
     extra = ""
     try:
         with warnings.catch_warnings(record=True) as caught:
@@ -292,7 +292,7 @@ def run(argv: list[str], capsys) -> Result:
             except _Hang:
                 code = "hang"
                 extra += f"still running after {HANG_S} s\n"
-            except BaseException:  # noqa: BLE001 - what a user would see as a traceback
+            except Exception:  # noqa: BLE001 - what a user would see as a traceback
                 code = "traceback"
                 extra += traceback.format_exc()
         for w in caught:
