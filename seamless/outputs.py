@@ -61,10 +61,13 @@ def _target(path: str | Path, flag: str | None) -> Path:
     return p
 
 
-def _nearest_existing(folder: Path) -> Path:
+def _missing(folder: Path) -> list[Path]:
+    """``folder`` and its parents that do not exist, innermost first."""
+    out = []
     while not folder.exists() and folder != folder.parent:
+        out.append(folder)
         folder = folder.parent
-    return folder
+    return out
 
 
 def check_output(path: str | Path, flag: str | None = None) -> Path:
@@ -75,7 +78,8 @@ def check_output(path: str | Path, flag: str | None = None) -> Path:
     followed).
     """
     p = _target(path, flag)
-    base = _nearest_existing(p.parent if str(p.parent) else Path("."))
+    missing = _missing(p.parent)
+    base = missing[-1].parent if missing else p.parent
     if not base.is_dir():
         raise OutputError(flag, path, f"cannot write: {base} is not a directory")
     if not os.access(base, os.W_OK | os.X_OK):
@@ -85,14 +89,9 @@ def check_output(path: str | Path, flag: str | None = None) -> Path:
 
 def _make_parents(folder: Path, flag: str | None, path: Path) -> list[Path]:
     """Create ``folder`` and its missing parents; returns those created, outermost first."""
-    missing = []
-    f = folder
-    while not f.exists() and f != f.parent:
-        missing.append(f)
-        f = f.parent
     made = []
     try:
-        for d in reversed(missing):
+        for d in reversed(_missing(folder)):
             d.mkdir()
             made.append(d)
     except OSError as exc:

@@ -10,6 +10,10 @@ from seamless.cli import main
 from tests.test_plan import MODEL_PLAN
 
 SMALL = {"area_x": 3000.0, "area_y": 3000.0, "num_sns": 120}
+MODEL_INSTANCE = {  # MODEL.md section 4's example
+    "bs": [0.0, 0.0], "num_uavs": 2, "r_u2u": 3350.0, "r_u2b": 3425.0, "v_max": 30.0,
+    "d_safe": 30.0, "cps": [{"xy": [1200.0, 800.0], "hover": 23.5, "uav": 0}],
+}
 
 
 @pytest.fixture()
@@ -38,10 +42,7 @@ def test_scenario_writes_files_and_json(tmp_path, small_config, capsys):
 
 def test_verify_exit_statuses(tmp_path, capsys):
     inst = tmp_path / "inst.json"
-    inst.write_text(json.dumps({
-        "bs": [0.0, 0.0], "num_uavs": 2, "r_u2u": 3350.0, "r_u2b": 3425.0, "v_max": 30.0,
-        "d_safe": 30.0, "cps": [{"xy": [1200.0, 800.0], "hover": 23.5, "uav": 0}],
-    }))
+    inst.write_text(json.dumps(MODEL_INSTANCE))
     good = tmp_path / "good.json"
     good.write_text(json.dumps(MODEL_PLAN))
     assert main(["verify", str(inst), str(good), "--json"]) == 0
@@ -168,10 +169,7 @@ def test_scenario_help_says_what_the_seed_does(capsys):
 @pytest.mark.parametrize("times", ["nan", "inf", "-5", "1e9"])
 def test_plot_refuses_instants_outside_the_mission(tmp_path, capsys, times):
     inst = tmp_path / "inst.json"
-    inst.write_text(json.dumps({
-        "bs": [0.0, 0.0], "num_uavs": 2, "r_u2u": 3350.0, "r_u2b": 3425.0, "v_max": 30.0,
-        "d_safe": 30.0, "cps": [{"xy": [1200.0, 800.0], "hover": 23.5, "uav": 0}],
-    }))
+    inst.write_text(json.dumps(MODEL_INSTANCE))
     plan = tmp_path / "plan.json"
     plan.write_text(json.dumps(MODEL_PLAN))
     png = tmp_path / "x.png"
