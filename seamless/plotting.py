@@ -28,12 +28,40 @@ __all__ = ["plot_scenario", "plot_plan", "backhaul_edges", "png_writer", "close"
 UAV_COLOURS = plt.get_cmap("tab10").colors
 
 
+def _visible_arc(center: tuple[float, float], r: float,
+                 extent: tuple[float, float, float, float]) -> np.ndarray | None:
+    """The part of the circle ``(center, r)`` that can cross the view, as a polyline, or ``None``.
+
+    Only the angles under which the view is seen from the centre are sampled,
+    at steps of a thousandth of the view: a ring of a million times the view's
+    size costs what a ring of its size does (matplotlib dashes a whole circle
+    patch, which at 1e9 m around a 1 km view never finished).
+    """
+    x0, x1, y0, y1 = extent
+    cx, cy = center
+    near = np.hypot(min(max(cx, x0), x1) - cx, min(max(cy, y0), y1) - cy)
+    corners = np.array([[x0, y0], [x1, y0], [x0, y1], [x1, y1]]) - (cx, cy)
+    if not near <= r <= np.max(np.hypot(corners[:, 0], corners[:, 1])):
+        return None  # the ring misses the view
+    if near == 0:  # the centre is in view: all around
+        a0, a1 = 0.0, 2 * np.pi
+    else:  # the view lies within less than half a turn
+        mid = np.arctan2(0.5 * (y0 + y1) - cy, 0.5 * (x0 + x1) - cx)
+        rel = (np.arctan2(corners[:, 1], corners[:, 0]) - mid + np.pi) % (2 * np.pi) - np.pi
+        a0, a1 = mid + rel.min(), mid + rel.max()
+    step = max(x1 - x0, y1 - y0) / 1000
+    n = int(min(max(np.ceil(r * (a1 - a0) / step), 64), 20_000)) + 1
+    a = np.linspace(a0, a1, n)
+    return np.column_stack([cx + r * np.cos(a), cy + r * np.sin(a)])
+
+
 def _rings(ax: Axes, instance: Instance, extent: tuple[float, float, float, float]) -> None:
     bs = instance.bs
     for m, r in enumerate(ring_radii(instance.num_uavs, instance.r_u2b, instance.r_u2u)):
-        ax.add_patch(
-            plt.Circle(bs, r, fill=False, ls="--", lw=0.8, color="0.45", zorder=1)
-        )
+        arc = _visible_arc(bs, r, extent)
+        if arc is None:
+            continue
+        ax.plot(arc[:, 0], arc[:, 1], ls="--", lw=0.8, color="0.45", zorder=1)
         ang = np.deg2rad(40 + 8 * m)
         ax.annotate(
             f"R{m + 1}", (bs[0] + (r - 0.5 * instance.r_u2u) * np.cos(ang), bs[1] + (r - 0.5 * instance.r_u2u) * np.sin(ang)),

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 from seamless.cli import main
@@ -179,3 +180,38 @@ def test_plot_refuses_instants_outside_the_mission(tmp_path, capsys, times):
     assert not png.exists()
     assert main(["plot", str(inst), str(plan), "--out", str(png), "--times", "0", "71.574"]) == 0
     assert png.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_plot_of_rings_far_larger_than_the_view_finishes(tmp_path):
+    """64 rings of up to 6.4e9 m (the largest supported) around a CP 1.4 m from the BS: matplotlib
+    dashed every ring's whole circumference and never finished; only the visible arcs are drawn."""
+    import signal
+
+    def hang(*_):
+        raise AssertionError("plot did not finish within 60 s")
+
+    inst = tmp_path / "big.json"
+    inst.write_text(json.dumps({**MODEL_INSTANCE, "num_uavs": 64, "r_u2u": 1e8, "r_u2b": 1e8,
+                                "cps": [{"xy": [1.0, 1.0], "hover": 1.0}]}))
+    old = signal.signal(signal.SIGALRM, hang)
+    signal.alarm(60)
+    try:
+        assert main(["plot", str(inst), "--out", str(tmp_path / "big.png")]) == 0
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, old)
+    assert (tmp_path / "big.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_visible_arcs_of_the_rings():
+    from seamless.plotting import _visible_arc
+
+    view = (-10.0, 110.0, -10.0, 110.0)
+    assert _visible_arc((0.0, 0.0), 1e9, view) is None  # misses the view
+    assert _visible_arc((5000.0, 5000.0), 10.0, view) is None
+    around = _visible_arc((50.0, 50.0), 20.0, view)  # centre in view: the whole circle
+    assert np.allclose(around[0], around[-1]) and np.allclose(np.hypot(*(around - 50.0).T), 20.0)
+    far = _visible_arc((-1e9, 50.0), 1e9 + 50.0, view)  # a huge ring through the view
+    assert len(far) <= 20_001 and np.allclose(np.hypot(far[:, 0] + 1e9, far[:, 1] - 50.0), 1e9 + 50.0)
+    inside = far[(far[:, 0] >= -10) & (far[:, 0] <= 110) & (far[:, 1] >= -10) & (far[:, 1] <= 110)]
+    assert len(inside) > 100  # it crosses the view, finely sampled there
