@@ -203,12 +203,26 @@ _GENERATE_FLAGS = {"num_cps": "--k", "num_uavs": "--m", "seed": "--seed", "r_u2u
                    "v_max": "--v-max", "d_safe": "--d-safe", "hover": "--hover", "fill": "--fill"}
 
 
+class _Default:
+    """A default of ``generate_instance``, shown by ``--help`` and left to it when running.
+
+    Importing the generator (and numpy) to build the parser would slow the start
+    of every command by half a second; the value is looked up only when printed.
+    """
+
+    def __init__(self, name: str) -> None:
+        self.name = name
+
+    def __str__(self) -> str:
+        import inspect
+
+        from seamless.generate import generate_instance
+
+        return str(inspect.signature(generate_instance).parameters[self.name].default)
+
+
 def _add_generate(p: argparse.ArgumentParser) -> None:
-    import inspect
-
-    from seamless.generate import generate_instance
-
-    d = {k: v.default for k, v in inspect.signature(generate_instance).parameters.items()}
+    d = {name: _Default(name) for name in ("r_u2u", "r_u2b", "v_max", "d_safe", "hover", "fill")}
     p.add_argument("--k", type=int, required=True, help="number of CPs K")
     p.add_argument("--m", type=int, required=True, help="number of UAVs M")
     p.add_argument("--seed", type=int, default=0, help="seed (default 0)")
@@ -228,8 +242,8 @@ def _run_generate(args: argparse.Namespace) -> int:
     from seamless.generate import generate_instance
     from seamless.instance import save_instance
 
-    kwargs = dict(r_u2u=args.r_u2u, r_u2b=args.r_u2b, v_max=args.v_max, d_safe=args.d_safe,
-                  hover=tuple(args.hover), fill=args.fill, name=args.name)
+    given = {k: getattr(args, k) for k in ("r_u2u", "r_u2b", "v_max", "d_safe", "hover", "fill", "name")}
+    kwargs = {k: tuple(v) if k == "hover" else v for k, v in given.items() if not isinstance(v, _Default)}
     try:
         inst = generate_instance(args.k, args.m, args.seed, **kwargs)
     except InputError as exc:  # name the option, not the argument
