@@ -49,21 +49,22 @@ def _run_bench(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else Path("out/bench") / cfg.name
     if out.exists() and not out.is_dir():
         raise InputError("--out", str(out), "is a file, not a folder")
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise InputError("--out", str(out), f"cannot make the folder: {exc.strerror or exc}") from None
-    print(f"{cfg.name}: results go to {out}" + ("" if args.out else
-          f" (the default; --out results/bench/{cfg.name} updates the committed results)"), file=sys.stderr)
+    from seamless.jsonio import json_text
+    from seamless.outputs import check_output, write_output
+
+    check_output(out / "run.json", "--out")  # nothing is made until the run starts
     command = "seamless bench " + " ".join(shlex.quote(a) for a in sys.argv[2:]) if len(sys.argv) > 2 \
         else f"seamless bench {args.config}"
     meta = {"name": cfg.name, "description": cfg.description, "config": str(args.config), "command": command,
             "reference": cfg.report.reference, "shift": cfg.report.shift, "target": cfg.report.target}
-    from seamless.jsonio import write_json
 
-    write_json(meta, out / "run.json")
+    def start() -> None:  # the cluster answers: now the folder is made
+        write_output(out / "run.json", json_text(meta), "--out")
+        print(f"{cfg.name}: results go to {out}" + ("" if args.out else f" (the default; --out results/bench/"
+              f"{cfg.name} updates the committed results)"), file=sys.stderr, flush=True)
+
     s = run_bench(cfg, out, workers=args.workers, scheduler=args.scheduler, rerun_failed=args.rerun_failed,
-                  progress=not args.no_progress)
+                  progress=not args.no_progress, on_start=start)
     print(f"{cfg.name}: {s.total} tasks, {s.skipped} already done, {s.ran} run now "
           f"({s.failed} failed, {s.timeouts} timed out); results in {out}")
     if not args.no_report:

@@ -173,13 +173,13 @@ def _str(value: Any, where: str) -> str:
     return value
 
 
-def _int_list(value: Any, where: str, low: int) -> tuple[int, ...]:
+def _int_list(value: Any, where: str, low: int, high: int | None = None) -> tuple[int, ...]:
     values = value if isinstance(value, list) else [value]
     if not values:
         raise InputError(where, value, "expected at least one value")
     for v in values:
-        if isinstance(v, bool) or not isinstance(v, int) or v < low:
-            raise InputError(where, value, f"expected integers >= {low}")
+        if isinstance(v, bool) or not isinstance(v, int) or v < low or (high is not None and v > high):
+            raise InputError(where, value, f"expected integers >= {low}" + (f" and <= {high}" if high else ""))
     return tuple(values)
 
 
@@ -223,7 +223,10 @@ def _family(raw: Any, where: str, base: Path) -> InstanceFamily:
             raise InputError(f"{where}.params.{exc.field}", exc.value, exc.reason) from None
         except TypeError as exc:
             raise InputError(f"{where}.params", params, str(exc)) from None
-        return InstanceFamily(name, gen, K=_int_list(t["K"], f"{where}.K", 0), M=_int_list(t["M"], f"{where}.M", 1),
+        from seamless.limits import MAX_CPS, MAX_UAVS
+
+        return InstanceFamily(name, gen, K=_int_list(t["K"], f"{where}.K", 1, MAX_CPS),
+                              M=_int_list(t["M"], f"{where}.M", 1, MAX_UAVS),
                               seeds=seeds, params=params)
     _known(t, ("family", "generator", "seeds", "params", "sweep"), where)
     from seamless.scenario import params_from_dict

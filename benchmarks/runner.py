@@ -55,7 +55,7 @@ def _bar(total: int, enabled: bool):
 
 def run_bench(config: BenchConfig, out: str | Path, *, workers: int = 2, scheduler: str | None = None,
               rerun_failed: bool = False, progress: bool = True,
-              on_row: Callable[[dict], None] | None = None) -> RunSummary:
+              on_row: Callable[[dict], None] | None = None, on_start: Callable[[], None] | None = None) -> RunSummary:
     """Run every unfinished task of ``config`` and export the results.
 
     Parameters
@@ -74,6 +74,8 @@ def run_bench(config: BenchConfig, out: str | Path, *, workers: int = 2, schedul
         Show a progress bar (done, failed, timeouts, remaining, ETA) on stderr.
     on_row
         Called with every new row (tests use it to stop a run halfway).
+    on_start
+        Called once the cluster is up and the tasks are known (the command line says where results go).
     """
     from dask.distributed import Client, LocalCluster, as_completed
 
@@ -85,7 +87,7 @@ def run_bench(config: BenchConfig, out: str | Path, *, workers: int = 2, schedul
     if todo:
         if scheduler is not None:
             try:
-                client, cluster = Client(scheduler, timeout="10s"), None
+                client, cluster = Client(scheduler, timeout="5s"), None
             except (OSError, TimeoutError, ValueError) as exc:
                 raise InputError("--scheduler", scheduler, f"no Dask scheduler answers there ({exc})") from None
         else:
@@ -99,6 +101,8 @@ def run_bench(config: BenchConfig, out: str | Path, *, workers: int = 2, schedul
             finally:
                 signal.signal(signal.SIGINT, old)
             client = Client(cluster)
+        if on_start is not None:
+            on_start()
         bar = _bar(len(todo), progress)
         bar.set_postfix_str(f"failed 0, timeout 0, skipped {len(tasks) - len(todo)} finished")
         try:
@@ -123,5 +127,7 @@ def run_bench(config: BenchConfig, out: str | Path, *, workers: int = 2, schedul
             client.close()
             if cluster is not None:
                 cluster.close()
+    elif on_start is not None:
+        on_start()
     df = store.export(t.key for t in tasks)
     return RunSummary(len(tasks), len(tasks) - len(todo), len(todo), failed, timeouts, df)

@@ -49,11 +49,11 @@ class ResultStore:
 
     def __init__(self, out: str | Path) -> None:
         self.out = Path(out)
-        self.rows_dir = self.out / "rows"
-        self.rows_dir.mkdir(parents=True, exist_ok=True)
+        self.rows_dir = self.out / "rows"  # made by the first row written
 
     def write(self, row: Mapping[str, Any]) -> None:
         """Store one finished task (replacing an earlier row of the same key)."""
+        self.rows_dir.mkdir(parents=True, exist_ok=True)
         path = self.rows_dir / f"{row['key']}.parquet"
         tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
         _frame([row]).to_parquet(tmp, index=False)
@@ -80,6 +80,7 @@ class ResultStore:
             wanted = set(keys)
             df = df[df["key"].isin(wanted)]
         df = df.sort_values(["family", "instance", "label", "repetition", "key"]).reset_index(drop=True)
+        self.out.mkdir(parents=True, exist_ok=True)
         for name, write in (("results.parquet", lambda p: df.to_parquet(p, index=False)),
                             ("results.csv", lambda p: df.drop(columns=["trace", "recipe"]).to_csv(p, index=False))):
             tmp = self.out / f".{name}.tmp"

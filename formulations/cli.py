@@ -64,22 +64,23 @@ def gap_reason(res, options) -> str | None:
 def _run_solve(args: argparse.Namespace) -> int:
     from seamless.errors import InputError
     from seamless.instance import load_instance
-    from seamless.plan import save_plan
+    from seamless.jsonio import json_text
+    from seamless.outputs import check_outputs, write_outputs
 
     method = get_method(args.formulation, "solve")
     options = options_from_args(method, args)
     if args.stage_out is not None and not method.makes_stage_plan:
         raise InputError("--stage-out", str(args.stage_out), f"{args.formulation} plans in time steps: its plan "
                          "is not a stage plan")
+    check_outputs([(args.out, "--out"), (args.stage_out, "--stage-out")])  # refused before the solve, not after
     inst = load_instance(args.instance)
     progress = StderrProgress(args.formulation) if not args.quiet else None
     with flag_names(method):
         res = method.run(inst, options, progress)
-    if res.plan is not None:
-        if args.out is not None:
-            save_plan(res.plan, args.out)
-        if args.stage_out is not None and res.stage_plan is not None:
-            save_plan(res.stage_plan, args.stage_out)
+    if res.plan is not None:  # every file asked for, or none
+        write_outputs([(args.out, json_text(res.plan.to_dict()), "--out"),
+                       (args.stage_out if res.stage_plan is not None else None,
+                        json_text(res.stage_plan.to_dict()) if res.stage_plan is not None else "", "--stage-out")])
     out = dict(res.info)
     reason = gap_reason(res, options)
     out["gap_reason"] = reason

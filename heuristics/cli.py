@@ -32,13 +32,15 @@ def _add_plan(p: argparse.ArgumentParser) -> None:
 def _run_plan(args: argparse.Namespace) -> int:
     from seamless.errors import InputError
     from seamless.instance import load_instance
-    from seamless.plan import save_plan
+    from seamless.jsonio import json_text
+    from seamless.outputs import check_outputs, write_outputs
 
     method = get_method(args.method, "plan")
     options = options_from_args(method, args)
     if args.stage_out is not None and not method.makes_stage_plan:
         raise InputError("--stage-out", str(args.stage_out), f"{args.method} makes no stage plan (it plans in "
                          "continuous time); leave --stage-out out")
+    check_outputs([(args.out, "--out"), (args.stage_out, "--stage-out")])  # refused before planning, not after
     inst = load_instance(args.instance)
     progress = StderrProgress(args.method) if not args.quiet else None
     with flag_names(method):
@@ -46,9 +48,8 @@ def _run_plan(args: argparse.Namespace) -> int:
     if res.plan is None:
         print(f"seamless plan: {res.error}")
         return EXIT_INFEASIBLE
-    save_plan(res.plan, args.out)
-    if args.stage_out is not None and res.stage_plan is not None:
-        save_plan(res.stage_plan, args.stage_out)
+    write_outputs([(args.out, json_text(res.plan.to_dict()), "--out"),  # both or neither
+                   (args.stage_out, json_text(res.stage_plan.to_dict()) if args.stage_out else "", "--stage-out")])
     times = res.times
     out = {
         "method": args.method,

@@ -29,7 +29,7 @@ from typing import BinaryIO, Union
 
 from seamless.errors import OutputError
 
-__all__ = ["Content", "check_output", "write_output", "write_outputs"]
+__all__ = ["Content", "check_output", "check_outputs", "write_output", "write_outputs"]
 
 #: What a file is made of: text (written as UTF-8), bytes, or a function that
 #: writes into an open binary file.
@@ -85,6 +85,28 @@ def check_output(path: str | Path, flag: str | None = None) -> Path:
     if not os.access(base, os.W_OK | os.X_OK):
         raise OutputError(flag, path, f"cannot write: no permission to write in {base}")
     return p
+
+
+def _distinct(items: Iterable[tuple[str | Path | None, str | None]]) -> list[tuple[Path, Path, str | None]]:
+    """``(target, path, flag)`` of every item with a path; two items naming one file are an error."""
+    seen: dict[Path, str | None] = {}
+    out = []
+    for p, flag in items:
+        if p is None:
+            continue
+        t = _target(p, flag)
+        key = Path(os.path.abspath(t))
+        if key in seen:
+            raise OutputError(flag, p, f"is written twice (also as {seen[key] or 'another output'})")
+        seen[key] = flag
+        out.append((t, Path(p), flag))
+    return out
+
+
+def check_outputs(items: Iterable[tuple[str | Path | None, str | None]]) -> None:
+    """:func:`check_output` for every ``(path, flag)`` (``None`` paths skipped), and no file named twice."""
+    for _, p, flag in _distinct(items):
+        check_output(p, flag)
 
 
 def _make_parents(folder: Path, flag: str | None, path: Path) -> list[Path]:
@@ -150,16 +172,9 @@ def write_outputs(items: Iterable[tuple[str | Path | None, Content, str | None]]
         target has then been touched (see the module docstring for the one
         exception).
     """
-    todo = [(Path(p), content, flag) for p, content, flag in items if p is not None]
-    seen: dict[Path, str | None] = {}
-    targets = []
-    for p, content, flag in todo:
-        t = _target(p, flag)
-        key = Path(os.path.abspath(t))
-        if key in seen:
-            raise OutputError(flag, p, f"is written twice (also as {seen[key] or 'another output'})")
-        seen[key] = flag
-        targets.append((t, content, flag, p))
+    given = [item for item in items if item[0] is not None]
+    found = _distinct((p, flag) for p, _, flag in given)
+    targets = [(t, content, flag, p) for (t, p, flag), (_, content, _) in zip(found, given)]
     made: list[Path] = []
     staged: list[tuple[Path, Path, str | None, Path]] = []
     renamed: list[Path] = []
