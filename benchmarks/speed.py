@@ -2,28 +2,48 @@
 
 Targets (issue 3): under 2 s on the paper scenario (1000 SNs, 8 km square) and
 under 60 s at 10,000 SNs on a square 25 km wide (about the same density), on
-the 2-core machine. Each case is run several times in one process; medians
-are quoted, with a cProfile of one run to show where the time goes.
+the 2-core machine, with the default settings (``ScenarioParams`` defaults:
+``clustering="kmeans"``, ten k-means++ restarts per K; ``cluster_sns``'s
+default K search, ``search="auto"``). Every run is recorded with the load
+average before and after it; medians are quoted, with a cProfile of one run.
 
-Run: ``python -m benchmarks.speed --out results`` (add ``--quick`` for one run
-per case).
+At 10,000 SNs the first ``--old-runs`` seeds are also run with Algorithm 1's
+one-by-one K search (``search="sequential"``, the code before the fast
+search), each right after the fast run of the same seed, so that the two are
+compared on one machine state (ratios) and their K and clusters can be set
+side by side. The paper-scale instances are checked against
+``tests/data/clustering_reference.json`` (Algorithm 1 as it was before the
+fast search): 1000 SNs, seeds 0-19, :data:`REFERENCE_CONFIGS`.
+
+Run: ``nice -n 10 python -m benchmarks.speed --out results`` (``--quick``:
+one run per case, no old runs, no reference check).
 """
 
 from __future__ import annotations
 
 import argparse
 import cProfile
+import dataclasses
+import functools
+import hashlib
 import io
+import json
+import os
 import pstats
-import statistics
+import sys
 import time
 from pathlib import Path
+from unittest import mock
 
+import numpy as np
 import pandas as pd
 
+import seamless.build
 from benchmarks.environment import environment_markdown
 from heuristics.pmtp import plan_pmtp
 from seamless.build import build_instance
+from seamless.channel import r_g2u
+from seamless.clustering import SEQUENTIAL_WORK, Clustering, cluster_sns
 from seamless.scenario import ScenarioParams, generate_scenario
 from seamless.verify import verify
 
@@ -33,21 +53,74 @@ CASES = {
 }
 TARGET_S = {"paper-1000": 2.0, "large-10000": 60.0}
 
+#: The paper-scale parameter sets whose clusters must not change (1000 SNs, seeds 0-19).
+REFERENCE_CONFIGS = {
+    "kmeans": ScenarioParams(),
+    "balanced": ScenarioParams(clustering="balanced"),
+    "kmeans-beta-38.5": dataclasses.replace(ScenarioParams(), beta_0_db=-38.5),
+    "balanced-beta-38.5": dataclasses.replace(ScenarioParams(), beta_0_db=-38.5, clustering="balanced"),
+}
+REFERENCE_PATH = Path(__file__).resolve().parents[1] / "tests" / "data" / "clustering_reference.json"
 
-def run_once(params: ScenarioParams, seed: int) -> dict:
-    t0 = time.perf_counter()
-    scenario = generate_scenario(params, seed)
-    t1 = time.perf_counter()
-    built = build_instance(scenario)
-    t2 = time.perf_counter()
-    stage_plan, info = plan_pmtp(built.instance)
-    t3 = time.perf_counter()
-    report = verify(built.instance, stage_plan)
-    t4 = time.perf_counter()
+
+def fingerprint(c: Clustering) -> dict:
+    """K, K values tried, d_max (exact, as float.hex), n_max and SHA-256 of labels and centroids."""
     return {
+        "K": int(c.k),
+        "num_rounds": int(c.num_rounds),
+        "d_max": float(c.d_max).hex(),
+        "n_max": int(c.n_max),
+        "labels_sha256": hashlib.sha256(np.ascontiguousarray(c.labels, dtype="<i8").tobytes()).hexdigest(),
+        "centroids_sha256": hashlib.sha256(np.ascontiguousarray(c.centroids, dtype="<f8").tobytes()).hexdigest(),
+    }
+
+
+def load_reference(path: Path = REFERENCE_PATH) -> dict:
+    return json.loads(path.read_text())
+
+
+def check_reference(ref: dict, seeds: range = range(20), configs: dict | None = None) -> pd.DataFrame:
+    """Algorithm 1 (``cluster_sns`` defaults) now against the stored reference, per scenario."""
+    rows = []
+    for name, p in (configs or REFERENCE_CONFIGS).items():
+        r = r_g2u(p)
+        for seed in seeds:
+            want = ref["paper"][f"{name}/s{seed}"]
+            c = cluster_sns(generate_scenario(p, seed), r)
+            got = fingerprint(c)
+            rows.append({"config": name, "seed": seed, "K_ref": want["K"], "K_now": got["K"],
+                         "every_k_tried": c.every_k_tried, "identical": got == want,
+                         "differs_in": ",".join(k for k in want if want[k] != got[k])})
+    return pd.DataFrame(rows)
+
+
+def _load() -> float:
+    return os.getloadavg()[0]
+
+
+def run_once(params: ScenarioParams, seed: int, search: str = "auto") -> dict:
+    """One pipeline run; ``search`` is passed to ``cluster_sns`` inside ``build_instance``."""
+    load_before = _load()
+    clusterer = functools.partial(cluster_sns, search=search)
+    with mock.patch.object(seamless.build, "cluster_sns", clusterer):
+        t0 = time.perf_counter()
+        scenario = generate_scenario(params, seed)
+        t1 = time.perf_counter()
+        built = build_instance(scenario)
+        t2 = time.perf_counter()
+        stage_plan, info = plan_pmtp(built.instance)
+        t3 = time.perf_counter()
+        report = verify(built.instance, stage_plan)
+        t4 = time.perf_counter()
+    cl = built.clustering
+    fp = fingerprint(cl)
+    return {
+        "search": search,
         "num_cps": built.instance.num_cps,
         "num_uavs": built.instance.num_uavs,
-        "clustering_rounds": built.clustering.num_rounds,
+        "clustering_rounds": cl.num_rounds,
+        "every_k_tried": cl.every_k_tried,
+        "k_tried": " ".join(map(str, cl.k_tried)),
         "feasible": report.feasible,
         "completion_time": report.completion_time,
         "scenario_s": t1 - t0,
@@ -55,6 +128,10 @@ def run_once(params: ScenarioParams, seed: int) -> dict:
         "pmtp_s": t3 - t2,
         "verify_s": t4 - t3,
         "total_s": t4 - t0,
+        "load_before": load_before,
+        "load_after": _load(),
+        "labels_sha256": fp["labels_sha256"],
+        "centroids_sha256": fp["centroids_sha256"],
     }
 
 
@@ -70,53 +147,160 @@ def profile_once(params: ScenarioParams, seed: int, top: int = 12) -> str:
     return "\n".join(lines[start:])
 
 
+def _row(case: str, n_init: int, seed: int, search: str) -> dict:
+    params = ScenarioParams(**CASES[case], kmeans_n_init=n_init)
+    row = run_once(params, seed, search)
+    row.update(case=case, kmeans_n_init=n_init, seed=seed)
+    print(f"{case} n_init={n_init} seed={seed} {search}: {row['total_s']:.2f} s, K = {row['num_cps']}, "
+          f"{row['clustering_rounds']} K tried, load {row['load_before']:.2f} -> {row['load_after']:.2f}",
+          flush=True)
+    return row
+
+
+def _verdict(df: pd.DataFrame) -> list[str]:
+    """The target lines, from the default-settings runs alone."""
+    out = []
+    for case in CASES:
+        d = df[(df.case == case) & (df.kmeans_n_init == 10) & (df.search == "auto")]
+        if d.empty:
+            continue
+        med, target = d.total_s.median(), TARGET_S[case]
+        over = int((d.total_s >= target).sum())
+        out.append(
+            f"- **{case}, default settings: {'met' if med < target else 'missed'}**: median "
+            f"{med:.1f} s over {len(d)} runs against {target:.0f} s (fastest {d.total_s.min():.1f} s, "
+            f"slowest {d.total_s.max():.1f} s; {over} of {len(d)} runs at or over the target; "
+            f"1-min load {d.load_before.min():.2f}-{d.load_after.max():.2f} on {os.cpu_count()} cores)."
+        )
+    return out
+
+
+def _report(df: pd.DataFrame, ref_df: pd.DataFrame | None, ref: dict, profiles: dict, argv: list[str]) -> str:
+    cmd = "nice -n 10 python -m benchmarks.speed " + " ".join(argv)
+    L = [
+        "# Pipeline speed",
+        "",
+        f"Command: `{cmd.strip()}` (one process; seeds 0, 1, ... one per run). Whole pipeline: scenario, "
+        "clustering and regions (Algorithm 1, eqs. 17-18), PMTP, verification. Times in seconds; the load is "
+        "the 1-minute load average just before and just after each run (2 cores, shared with other users).",
+        "",
+        "## Verdict",
+        "",
+        *_verdict(df),
+        "",
+    ]
+    large = df[(df.case == "large-10000") & (df.kmeans_n_init == 10)]
+    pairs = large.pivot_table(index="seed", columns="search", values="total_s")
+    if "sequential" in pairs and "auto" in pairs:
+        pairs = pairs.dropna()
+        ratios = pairs["sequential"] / pairs["auto"]
+        L += [f"- Same-run comparison at 10,000 SNs (default settings), Algorithm 1's one-by-one K search "
+              f"against the new default search, seeds {', '.join(map(str, pairs.index))}: "
+              f"{', '.join(f'{r:.1f}x' for r in ratios)} faster (total pipeline time ratio, old / new).", ""]
+    L += ["## All runs", "",
+          "| case | restarts | K search | seed | load before | load after | scenario | clustering + regions | "
+          "PMTP | verify | total | K | M | K values tried | every K below tried | verified |",
+          "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for r in df.itertuples():
+        L.append(f"| {r.case} | {r.kmeans_n_init} | {r.search} | {r.seed} | {r.load_before:.2f} | "
+                 f"{r.load_after:.2f} | {r.scenario_s:.3f} | {r.cluster_regions_s:.2f} | {r.pmtp_s:.2f} | "
+                 f"{r.verify_s:.2f} | **{r.total_s:.2f}** | {r.num_cps} | {r.num_uavs} | {r.clustering_rounds} | "
+                 f"{'yes' if r.every_k_tried else 'no'} | {'yes' if r.feasible else 'NO'} |")
+    L += ["", "## Medians", "",
+          "| case | restarts | K search | runs | clustering + regions | PMTP | verify | total | target | met |",
+          "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for (case, n_init, search), g in df.groupby(["case", "kmeans_n_init", "search"], sort=False):
+        med = g.total_s.median()
+        L.append(f"| {case} | {n_init} | {search} | {len(g)} | {g.cluster_regions_s.median():.2f} | "
+                 f"{g.pmtp_s.median():.2f} | {g.verify_s.median():.2f} | {med:.2f} | {TARGET_S[case]:.0f} | "
+                 f"{'yes' if med < TARGET_S[case] else 'no'} |")
+    L += ["", "Every plan passed the verifier: " + ("yes" if df.feasible.all() else "**NO**"), ""]
+
+    L += ["## K and clusters at 10,000 SNs against Algorithm 1", "",
+          f"The default search tries K one by one (Algorithm 1) while the work, the sum of N * K over the K "
+          f"tried, is below {SEQUENTIAL_WORK:.0e}; at 10,000 SNs that is about six values of K. Then it "
+          "takes doubling steps to a K that passes and bisects between the last failing and that K. The "
+          "result passes both limits and K - 1 fails, but Algorithm 1 returns the *first* K that passes, "
+          "and the test is not monotone in K (a K that passes is often followed by several that fail), so "
+          "the K found can be larger than Algorithm 1's. The clusters at any K tried are exactly "
+          "Algorithm 1's at that K (same clusterer, same seed).", "",
+          "| seed | Algorithm 1: K | K values tried | new search: K | K values tried | same K | same clusters | "
+          "source of Algorithm 1's K |",
+          "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+    new = large[large.search == "auto"].drop_duplicates("seed").set_index("seed")
+    old = large[large.search == "sequential"].drop_duplicates("seed").set_index("seed")
+    for seed, n in new.iterrows():
+        if seed in old.index:
+            o, src = old.loc[seed], "this run"
+            ok, ol, oc, orr = o.num_cps, o.labels_sha256, o.centroids_sha256, o.clustering_rounds
+        elif f"kmeans/s{seed}" in ref.get("large_10000", {}):
+            o, src = ref["large_10000"][f"kmeans/s{seed}"], "reference file"
+            ok, ol, oc, orr = o["K"], o["labels_sha256"], o["centroids_sha256"], o["num_rounds"]
+        else:
+            continue
+        same = ol == n.labels_sha256 and oc == n.centroids_sha256
+        L.append(f"| {seed} | {ok} | {orr} | {n.num_cps} | {n.clustering_rounds} | "
+                 f"{'yes' if ok == n.num_cps else 'no'} | {'yes' if same else 'no'} | {src} |")
+    if not old.empty:
+        for seed, o in old.iterrows():
+            want = ref.get("large_10000", {}).get(f"kmeans/s{seed}")
+            if want is not None:
+                agree = (want["K"] == o.num_cps and want["labels_sha256"] == o.labels_sha256
+                         and want["centroids_sha256"] == o.centroids_sha256)
+                L.append(f"\nSequential search, seed {seed}, against the reference file made before the change: "
+                         f"{'identical' if agree else '**differs**'}.")
+    L.append("")
+
+    if ref_df is not None:
+        n_ok = int(ref_df.identical.sum())
+        L += ["## Paper-scale instances against the reference", "",
+              f"`tests/data/clustering_reference.json` holds K, the K values tried, d_max, n_max and SHA-256 "
+              f"hashes of the labels and centroids that Algorithm 1 gave before the fast search "
+              f"(commit {ref['made_with']['commit'][:7]}), on 1000 SNs at seeds 0-19 for "
+              f"{', '.join(f'`{k}`' for k in REFERENCE_CONFIGS)}. Now: **{n_ok} of {len(ref_df)} identical** "
+              f"(bit for bit); every one stopped within the one-by-one phase: "
+              f"{'yes' if ref_df.every_k_tried.all() else 'NO'}.", ""]
+        bad = ref_df[~ref_df.identical]
+        for r in bad.itertuples():
+            L.append(f"- {r.config} seed {r.seed}: K {r.K_ref} -> {r.K_now}, differs in {r.differs_in}")
+        L.append("")
+
+    L += ["## Where the time goes (cProfile of seed 0, default search, cumulative)", ""]
+    for (case, n_init), text in profiles.items():
+        L += [f"### {case}, {n_init} k-means restarts", "", "```", text, "```", ""]
+    L += ["## Machine", "", environment_markdown(), ""]
+    return "\n".join(L)
+
+
 def main(argv: list[str] | None = None) -> None:
+    argv = sys.argv[1:] if argv is None else list(argv)
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=Path("results"))
     ap.add_argument("--runs", type=int, default=5, help="runs per case at 1000 SNs")
-    ap.add_argument("--large-runs", type=int, default=3, help="runs per case at 10,000 SNs")
-    ap.add_argument("--quick", action="store_true", help="one run per case")
+    ap.add_argument("--large-runs", type=int, default=7, help="runs per case at 10,000 SNs")
+    ap.add_argument("--old-runs", type=int, default=3,
+                    help="seeds at 10,000 SNs also run with the sequential K search (about 3-5 min each)")
+    ap.add_argument("--quick", action="store_true", help="one run per case, no old runs, no reference check")
     args = ap.parse_args(argv)
-    rows = []
-    profiles = {}
-    for case, kw in CASES.items():
+    ref = load_reference()
+    rows, profiles = [], {}
+    for case in CASES:
         for n_init in (10, 1):
-            params = ScenarioParams(**kw, kmeans_n_init=n_init)
             runs = 1 if args.quick else (args.runs if case.startswith("paper") else args.large_runs)
-            for r in range(runs):
-                row = run_once(params, seed=r)
-                row.update(case=case, kmeans_n_init=n_init, seed=r)
-                rows.append(row)
-                print(case, n_init, r, f"{row['total_s']:.2f} s", flush=True)
-            profiles[(case, n_init)] = profile_once(params, seed=0)
+            for seed in range(runs):
+                rows.append(_row(case, n_init, seed, "auto"))
+                if case == "large-10000" and n_init == 10 and not args.quick and seed < args.old_runs:
+                    rows.append(_row(case, n_init, seed, "sequential"))
+            if n_init == 10:
+                profiles[(case, n_init)] = profile_once(ScenarioParams(**CASES[case], kmeans_n_init=n_init), 0)
+    ref_df = None
+    if not args.quick:
+        print("checking the paper-scale reference ...", flush=True)
+        ref_df = check_reference(ref)
     df = pd.DataFrame(rows)
     args.out.mkdir(parents=True, exist_ok=True)
     df.to_csv(args.out / "speed.csv", index=False)
-    cols = ["scenario_s", "cluster_regions_s", "pmtp_s", "verify_s", "total_s"]
-    med = df.groupby(["case", "kmeans_n_init"])[cols + ["num_cps", "num_uavs", "clustering_rounds"]].median()
-    lines = [
-        "# Pipeline speed",
-        "",
-        "Command: `python -m benchmarks.speed --out results`. Whole pipeline: scenario, clustering and "
-        "regions (Algorithm 1, eqs. 17-18), PMTP, verification; seeds 0, 1, ... one per run, in one process. "
-        "Medians of the runs (seconds).",
-        "",
-        "| case | k-means restarts | runs | scenario | clustering + regions | PMTP | verify | total | target | met | K | M | K values tried |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
-    ]
-    for (case, n_init), m in med.iterrows():
-        runs = int(((df.case == case) & (df.kmeans_n_init == n_init)).sum())
-        lines.append(
-            f"| {case} | {n_init} | {runs} | {m.scenario_s:.3f} | {m.cluster_regions_s:.3f} | {m.pmtp_s:.3f} | "
-            f"{m.verify_s:.3f} | {m.total_s:.3f} | {TARGET_S[case]:.0f} | {'yes' if m.total_s < TARGET_S[case] else 'no'} | "
-            f"{m.num_cps:.0f} | {m.num_uavs:.0f} | {m.clustering_rounds:.0f} |"
-        )
-    lines += ["", "Every plan passed the verifier: " + ("yes" if df.feasible.all() else "NO"), ""]
-    lines += ["## Where the time goes (cProfile of seed 0, cumulative)", ""]
-    for (case, n_init), text in profiles.items():
-        lines += [f"### {case}, {n_init} k-means restarts", "", "```", text, "```", ""]
-    lines += ["## Machine", "", environment_markdown(), ""]
-    (args.out / "speed.md").write_text("\n".join(lines))
+    (args.out / "speed.md").write_text(_report(df, ref_df, ref, profiles, argv))
     print((args.out / "speed.md").read_text())
 
 
