@@ -103,15 +103,18 @@ def run_once(params: ScenarioParams, seed: int, search: str = "auto") -> dict:
     load_before = _load()
     clusterer = functools.partial(cluster_sns, search=search)
     with mock.patch.object(seamless.build, "cluster_sns", clusterer):
+        c0 = time.process_time()
         t0 = time.perf_counter()
         scenario = generate_scenario(params, seed)
         t1 = time.perf_counter()
         built = build_instance(scenario)
         t2 = time.perf_counter()
-        stage_plan, info = plan_pmtp(built.instance)
+        c2 = time.process_time()
+        stage_plan, _ = plan_pmtp(built.instance)
         t3 = time.perf_counter()
         report = verify(built.instance, stage_plan)
         t4 = time.perf_counter()
+        c4 = time.process_time()
     cl = built.clustering
     fp = fingerprint(cl)
     return {
@@ -128,6 +131,8 @@ def run_once(params: ScenarioParams, seed: int, search: str = "auto") -> dict:
         "pmtp_s": t3 - t2,
         "verify_s": t4 - t3,
         "total_s": t4 - t0,
+        "cluster_cpu_s": c2 - c0,
+        "total_cpu_s": c4 - c0,
         "load_before": load_before,
         "load_after": _load(),
         "labels_sha256": fp["labels_sha256"],
@@ -167,10 +172,12 @@ def _verdict(df: pd.DataFrame) -> list[str]:
         med, target = d.total_s.median(), TARGET_S[case]
         over = int((d.total_s >= target).sum())
         out.append(
-            f"- **{case}, default settings: {'met' if med < target else 'missed'}**: median "
+            f"- **{case}, default settings: {'met' if med < target else 'missed'}**: median wall time "
             f"{med:.1f} s over {len(d)} runs against {target:.0f} s (fastest {d.total_s.min():.1f} s, "
             f"slowest {d.total_s.max():.1f} s; {over} of {len(d)} runs at or over the target; "
-            f"1-min load {d.load_before.min():.2f}-{d.load_after.max():.2f} on {os.cpu_count()} cores)."
+            f"1-min load {d.load_before.min():.2f}-{d.load_after.max():.2f} on {os.cpu_count()} cores). "
+            f"CPU time of the process: median {d.total_cpu_s.median():.1f} s "
+            f"({d.total_cpu_s.min():.1f}-{d.total_cpu_s.max():.1f} s)."
         )
     return out
 
@@ -194,26 +201,32 @@ def _report(df: pd.DataFrame, ref_df: pd.DataFrame | None, ref: dict, profiles: 
     if "sequential" in pairs and "auto" in pairs:
         pairs = pairs.dropna()
         ratios = pairs["sequential"] / pairs["auto"]
+        cpu = large.pivot_table(index="seed", columns="search", values="total_cpu_s").loc[pairs.index]
+        cpu_ratios = cpu["sequential"] / cpu["auto"]
         L += [f"- Same-run comparison at 10,000 SNs (default settings), Algorithm 1's one-by-one K search "
-              f"against the new default search, seeds {', '.join(map(str, pairs.index))}: "
-              f"{', '.join(f'{r:.1f}x' for r in ratios)} faster (total pipeline time ratio, old / new).", ""]
+              f"(`search=\"sequential\"`, the code before this change) against the new default search, seeds "
+              f"{', '.join(map(str, pairs.index))}, each pair run back to back: old / new pipeline time "
+              f"{', '.join(f'{r:.1f}x' for r in ratios)} (wall), {', '.join(f'{r:.1f}x' for r in cpu_ratios)} "
+              f"(CPU); the old search took {', '.join(f'{t:.0f}' for t in pairs['sequential'])} s wall, "
+              f"{', '.join(f'{t:.0f}' for t in cpu['sequential'])} s CPU.", ""]
     L += ["## All runs", "",
           "| case | restarts | K search | seed | load before | load after | scenario | clustering + regions | "
-          "PMTP | verify | total | K | M | K values tried | every K below tried | verified |",
-          "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+          "PMTP | verify | total | CPU total | K | M | K values tried | every K below tried | verified |",
+          "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for r in df.itertuples():
         L.append(f"| {r.case} | {r.kmeans_n_init} | {r.search} | {r.seed} | {r.load_before:.2f} | "
                  f"{r.load_after:.2f} | {r.scenario_s:.3f} | {r.cluster_regions_s:.2f} | {r.pmtp_s:.2f} | "
-                 f"{r.verify_s:.2f} | **{r.total_s:.2f}** | {r.num_cps} | {r.num_uavs} | {r.clustering_rounds} | "
-                 f"{'yes' if r.every_k_tried else 'no'} | {'yes' if r.feasible else 'NO'} |")
+                 f"{r.verify_s:.2f} | **{r.total_s:.2f}** | {r.total_cpu_s:.2f} | {r.num_cps} | {r.num_uavs} | "
+                 f"{r.clustering_rounds} | {'yes' if r.every_k_tried else 'no'} | {'yes' if r.feasible else 'NO'} |")
     L += ["", "## Medians", "",
-          "| case | restarts | K search | runs | clustering + regions | PMTP | verify | total | target | met |",
-          "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+          "| case | restarts | K search | runs | clustering + regions | PMTP | verify | total | CPU total | "
+          "target | met (wall) |",
+          "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for (case, n_init, search), g in df.groupby(["case", "kmeans_n_init", "search"], sort=False):
         med = g.total_s.median()
         L.append(f"| {case} | {n_init} | {search} | {len(g)} | {g.cluster_regions_s.median():.2f} | "
-                 f"{g.pmtp_s.median():.2f} | {g.verify_s.median():.2f} | {med:.2f} | {TARGET_S[case]:.0f} | "
-                 f"{'yes' if med < TARGET_S[case] else 'no'} |")
+                 f"{g.pmtp_s.median():.2f} | {g.verify_s.median():.2f} | {med:.2f} | {g.total_cpu_s.median():.2f} | "
+                 f"{TARGET_S[case]:.0f} | {'yes' if med < TARGET_S[case] else 'no'} |")
     L += ["", "Every plan passed the verifier: " + ("yes" if df.feasible.all() else "**NO**"), ""]
 
     L += ["## K and clusters at 10,000 SNs against Algorithm 1", "",
