@@ -16,7 +16,8 @@ side by side. The paper-scale instances are checked against
 fast search): 1000 SNs, seeds 0-19, :data:`REFERENCE_CONFIGS`.
 
 Run: ``nice -n 10 python -m benchmarks.speed --out results`` (``--quick``:
-one run per case, no old runs, no reference check).
+one run per case, no old runs, no reference check; ``--report-from CSV``: no
+timed runs, the report rebuilt from a CSV of earlier runs).
 """
 
 from __future__ import annotations
@@ -80,17 +81,24 @@ def load_reference(path: Path = REFERENCE_PATH) -> dict:
 
 
 def check_reference(ref: dict, seeds: range = range(20), configs: dict | None = None) -> pd.DataFrame:
-    """Algorithm 1 (``cluster_sns`` defaults) now against the stored reference, per scenario."""
+    """Algorithm 1 (``cluster_sns`` defaults) now against the stored reference, per scenario.
+
+    Also records the K that the search would return with no one-by-one phase
+    (``sequential_work=0``: doubling steps and bisection from the first K),
+    to show what the phase is for.
+    """
     rows = []
     for name, p in (configs or REFERENCE_CONFIGS).items():
         r = r_g2u(p)
         for seed in seeds:
             want = ref["paper"][f"{name}/s{seed}"]
-            c = cluster_sns(generate_scenario(p, seed), r)
+            scenario = generate_scenario(p, seed)
+            c = cluster_sns(scenario, r)
             got = fingerprint(c)
             rows.append({"config": name, "seed": seed, "K_ref": want["K"], "K_now": got["K"],
                          "every_k_tried": c.every_k_tried, "identical": got == want,
-                         "differs_in": ",".join(k for k in want if want[k] != got[k])})
+                         "differs_in": ",".join(k for k in want if want[k] != got[k]),
+                         "K_no_sequential_phase": cluster_sns(scenario, r, sequential_work=0).k})
     return pd.DataFrame(rows)
 
 
@@ -177,17 +185,26 @@ def _verdict(df: pd.DataFrame) -> list[str]:
             f"slowest {d.total_s.max():.1f} s; {over} of {len(d)} runs at or over the target; "
             f"1-min load {d.load_before.min():.2f}-{d.load_after.max():.2f} on {os.cpu_count()} cores). "
             f"CPU time of the process: median {d.total_cpu_s.median():.1f} s "
-            f"({d.total_cpu_s.min():.1f}-{d.total_cpu_s.max():.1f} s)."
+            f"({d.total_cpu_s.min():.1f}-{d.total_cpu_s.max():.1f} s, under the target in "
+            f"{int((d.total_cpu_s < target).sum())} of {len(d)} runs); the process had a median "
+            f"{(d.total_cpu_s / d.total_s).median():.0%} of a core (CPU / wall time)."
         )
     return out
 
 
-def _report(df: pd.DataFrame, ref_df: pd.DataFrame | None, ref: dict, profiles: dict, argv: list[str]) -> str:
+def _report(df: pd.DataFrame, ref_df: pd.DataFrame | None, ref: dict, profiles: dict, argv: list[str],
+            runs_from: Path | None = None) -> str:
     cmd = "nice -n 10 python -m benchmarks.speed " + " ".join(argv)
+    if runs_from is None:
+        made = f"Command: `{cmd.strip()}` (one process; seeds 0, 1, ... one per run)."
+    else:
+        made = (f"Runs read from `{runs_from}`, made by `nice -n 10 python -m benchmarks.speed --out "
+                f"{runs_from.parent}` (one process; seeds 0, 1, ... one per run); this page rebuilt from them "
+                f"by `{cmd.strip()}`, which re-runs only the reference check and the profiles.")
     L = [
         "# Pipeline speed",
         "",
-        f"Command: `{cmd.strip()}` (one process; seeds 0, 1, ... one per run). Whole pipeline: scenario, "
+        f"{made} Whole pipeline: scenario, "
         "clustering and regions (Algorithm 1, eqs. 17-18), PMTP, verification. Times in seconds; the load is "
         "the 1-minute load average just before and just after each run (2 cores, shared with other users).",
         "",
@@ -272,7 +289,12 @@ def _report(df: pd.DataFrame, ref_df: pd.DataFrame | None, ref: dict, profiles: 
               f"(commit {ref['made_with']['commit'][:7]}), on 1000 SNs at seeds 0-19 for "
               f"{', '.join(f'`{k}`' for k in REFERENCE_CONFIGS)}. Now: **{n_ok} of {len(ref_df)} identical** "
               f"(bit for bit); every one stopped within the one-by-one phase: "
-              f"{'yes' if ref_df.every_k_tried.all() else 'NO'}.", ""]
+              f"{'yes' if ref_df.every_k_tried.all() else 'NO'}.", "",
+              f"Without the one-by-one phase (`sequential_work=0`: doubling steps and bisection from the "
+              f"first K) {int((ref_df.K_no_sequential_phase != ref_df.K_ref).sum())} of {len(ref_df)} of these "
+              f"scenarios would get another K (always a larger one: "
+              f"{int((ref_df.K_no_sequential_phase > ref_df.K_ref).sum())}), which is why the default search "
+              "tries K one by one as long as that is cheap.", ""]
         bad = ref_df[~ref_df.identical]
         for r in bad.itertuples():
             L.append(f"- {r.config} seed {r.seed}: K {r.K_ref} -> {r.K_now}, differs in {r.differs_in}")
@@ -294,13 +316,15 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--old-runs", type=int, default=3,
                     help="seeds at 10,000 SNs also run with the sequential K search (about 3-5 min each)")
     ap.add_argument("--quick", action="store_true", help="one run per case, no old runs, no reference check")
+    ap.add_argument("--report-from", type=Path, default=None, metavar="CSV",
+                    help="no timed runs: rebuild speed.md from the runs in CSV (reference check and profiles rerun)")
     args = ap.parse_args(argv)
     ref = load_reference()
     rows, profiles = [], {}
     for case in CASES:
         for n_init in (10, 1):
             runs = 1 if args.quick else (args.runs if case.startswith("paper") else args.large_runs)
-            for seed in range(runs):
+            for seed in range(0 if args.report_from else runs):
                 rows.append(_row(case, n_init, seed, "auto"))
                 if case == "large-10000" and n_init == 10 and not args.quick and seed < args.old_runs:
                     rows.append(_row(case, n_init, seed, "sequential"))
@@ -310,10 +334,11 @@ def main(argv: list[str] | None = None) -> None:
     if not args.quick:
         print("checking the paper-scale reference ...", flush=True)
         ref_df = check_reference(ref)
-    df = pd.DataFrame(rows)
+    df = pd.read_csv(args.report_from) if args.report_from else pd.DataFrame(rows)
     args.out.mkdir(parents=True, exist_ok=True)
-    df.to_csv(args.out / "speed.csv", index=False)
-    (args.out / "speed.md").write_text(_report(df, ref_df, ref, profiles, argv))
+    if not args.report_from:
+        df.to_csv(args.out / "speed.csv", index=False)
+    (args.out / "speed.md").write_text(_report(df, ref_df, ref, profiles, argv, args.report_from))
     print((args.out / "speed.md").read_text())
 
 
