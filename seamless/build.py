@@ -32,7 +32,8 @@ class Built:
     instance: Instance
 
 
-def build_instance(scenario: Scenario, name: str | None = None, seed: int | None = None) -> Built:
+def build_instance(scenario: Scenario, name: str | None = None, seed: int | None = None, *,
+                   k_search: str = "auto") -> Built:
     """Cluster ``scenario`` and make its CP instance.
 
     Parameters
@@ -43,6 +44,11 @@ def build_instance(scenario: Scenario, name: str | None = None, seed: int | None
         Name of the instance; default ``scenario-<clustering>-n<N>-s<seed>``.
     seed
         Seed of the clusterer; default the scenario's seed.
+    k_search
+        How Algorithm 1 looks for K (:func:`seamless.clustering.cluster_sns`'s
+        ``search``): ``"auto"`` (K one by one while that is cheap, then faster;
+        the same K on every paper-scale scenario) or ``"sequential"`` (one by
+        one always, Algorithm 1 literally, slow at 10,000 SNs).
     """
     p = scenario.params
     rad = radii(p)
@@ -58,7 +64,7 @@ def build_instance(scenario: Scenario, name: str | None = None, seed: int | None
             f"the SNs lie up to {far + rad.g2u:.0f} m from the BS; their CPs need at least this many UAVs "
             f"(eq. 17), more than the supported {MAX_UAVS}",
         )
-    cl = cluster_sns(scenario, rad.g2u, seed=seed)
+    cl = cluster_sns(scenario, rad.g2u, seed=seed, search=k_search)
     dist = np.linalg.norm(cl.centroids - bs, axis=1)
     M = num_uavs_needed(dist, rad.u2b, rad.u2u)
     cps = tuple(

@@ -55,6 +55,10 @@ def _add_scenario(p: argparse.ArgumentParser) -> None:
                    help="seed of SN placement and clustering (default: the config's \"seed\", else 0; "
                         "given, it overrides the config's)")
     p.add_argument("--num-sns", type=int, help="number of SNs (overrides the config)")
+    p.add_argument("--k-search", choices=("auto", "sequential"), default="auto",
+                   help="how Algorithm 1 finds K: auto (one by one while cheap, then doubling steps and bisection: "
+                        "the same K on the paper's scenarios, possibly a larger one at 10,000 SNs) or sequential "
+                        "(one by one, Algorithm 1 literally) (default auto)")
     p.add_argument("--out", type=Path, default=Path("out/scenario"),
                    help="output folder of scenario.json, instance.json and scenario.png (default out/scenario); "
                         "all three are written or none")
@@ -88,7 +92,7 @@ def _run_scenario(args: argparse.Namespace) -> int:
         if args.num_sns is not None:
             params = dataclasses.replace(params, num_sns=args.num_sns)
         scenario = generate_scenario(params, seed=seed)
-    built = build_instance(scenario)
+    built = build_instance(scenario, k_search=args.k_search)
     inst = built.instance
     ax = plot_scenario(scenario.sns_xy, built.clustering.labels, inst,
                        title=f"{scenario.num_sns} SNs, K = {inst.num_cps} CPs, M = {inst.num_uavs} UAVs (seed {seed})")
