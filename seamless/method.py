@@ -4,7 +4,7 @@ A method is one class in one file, registered with :func:`register`:
 
 - ``name`` (as the command line and bench configs spell it), ``summary`` (one
   line) and ``command`` (the subcommand that offers it: ``plan``, ``solve`` or
-  ``bound``);
+  ``bound``; ``bench`` for a diagnostic only the benchmark runner runs);
 - ``options_type``, a frozen dataclass derived from :class:`Options`. Each
   option is declared once, as a field made by :func:`option` with its
   default, its help and its constraints (choices, bounds). The dataclass
@@ -63,10 +63,11 @@ __all__ = [
     "register",
 ]
 
-#: The subcommands that offer methods.
-COMMANDS = ("plan", "solve", "bound")
-#: Packages whose modules may register methods (imported by :func:`load_methods`).
-METHOD_PACKAGES = ("heuristics", "formulations")
+#: The subcommands that offer methods; ``bench``: methods only the benchmark runner offers (scenario-level
+#: diagnostics such as ``benchmarks.diagnostics``), never a subcommand of their own.
+COMMANDS = ("plan", "solve", "bound", "bench")
+#: Packages (every module of each) and modules that may register methods (imported by :func:`load_methods`).
+METHOD_PACKAGES = ("heuristics", "formulations", "benchmarks.diagnostics")
 #: ``Outcome.status``: finished, stopped at a limit with what it had, or no result.
 STATUSES = ("ok", "timeout", "failed")
 #: A lower bound may exceed a verified completion time by this much before it is a contradiction:
@@ -507,7 +508,8 @@ def register(cls: type[Method]) -> type[Method]:
 
 
 def load_methods() -> None:
-    """Import every module of :data:`METHOD_PACKAGES` (not their command-line modules)."""
+    """Import every entry of :data:`METHOD_PACKAGES`: a package with every module in it (not its
+    command-line modules), or a single module."""
     global _LOADED
     if _LOADED:
         return
@@ -515,8 +517,10 @@ def load_methods() -> None:
         try:
             pkg = importlib.import_module(pkg_name)
         except ModuleNotFoundError as exc:
-            if exc.name != pkg_name:
+            if exc.name != pkg_name and not pkg_name.startswith(f"{exc.name}."):  # a missing dependency is an error
                 raise
+            continue
+        if not hasattr(pkg, "__path__"):  # a module, not a package
             continue
         for mod in pkgutil.walk_packages(pkg.__path__, prefix=f"{pkg_name}."):
             if mod.name.rsplit(".", 1)[-1] not in ("cli", "__main__"):
