@@ -34,6 +34,7 @@ A config is a TOML (or YAML) file::
     time_limit = 30
     max_K = 8                        # optional filters on the instance
     min_K = 1
+    families = ["generated"]         # optional: only these [[instances]] families (default: all)
 
     [report]                         # optional, see ReportSpec
     reference = "milp-multi"
@@ -96,7 +97,11 @@ class InstanceFamily:
 
 @dataclass(frozen=True)
 class MethodSpec:
-    """One ``[[methods]]`` table: a solver, its options and its time limit."""
+    """One ``[[methods]]`` table: a solver, its options and its time limit.
+
+    ``min_K``/``max_K`` and ``families`` (names of ``[[instances]]`` tables;
+    ``None``: every family) choose the instances it runs on.
+    """
 
     method: str
     label: str
@@ -104,9 +109,13 @@ class MethodSpec:
     time_limit: float
     min_K: int = 0
     max_K: int | None = None
+    families: tuple[str, ...] | None = None
 
     def applies_to(self, num_cps: int) -> bool:
         return num_cps >= self.min_K and (self.max_K is None or num_cps <= self.max_K)
+
+    def applies_to_family(self, family: str) -> bool:
+        return self.families is None or family in self.families
 
 
 @dataclass(frozen=True)
@@ -247,7 +256,7 @@ def _method(raw: Any, where: str, default_limit: float) -> MethodSpec:
     from seamless.method import get_method
 
     t = _table(raw, where)
-    _known(t, ("method", "label", "options", "time_limit", "min_K", "max_K"), where)
+    _known(t, ("method", "label", "options", "time_limit", "min_K", "max_K", "families"), where)
     name = t.get("method")
     try:
         found = get_method(name)
@@ -259,7 +268,13 @@ def _method(raw: Any, where: str, default_limit: float) -> MethodSpec:
     min_k = _int_list(t.get("min_K", 0), f"{where}.min_K", 0)[0]
     max_k = _int_list(t["max_K"], f"{where}.max_K", 0)[0] if "max_K" in t else None
     label = _str(t.get("label", name), f"{where}.label")
-    return MethodSpec(name, label, options, limit, min_k, max_k)
+    families = None
+    if "families" in t:
+        raw = t["families"] if isinstance(t["families"], list) else [t["families"]]
+        if not raw:
+            raise InputError(f"{where}.families", t["families"], "expected at least one family name")
+        families = tuple(_str(f, f"{where}.families") for f in raw)
+    return MethodSpec(name, label, options, limit, min_k, max_k, families)
 
 
 def config_from_dict(data: Mapping[str, Any], base: Path = Path("."), path: str | None = None) -> BenchConfig:
@@ -276,13 +291,20 @@ def config_from_dict(data: Mapping[str, Any], base: Path = Path("."), path: str 
         raise InputError("methods", meths, "expected at least one [[methods]] table")
     families = tuple(_family(f, f"instances[{i}]", base) for i, f in enumerate(fams))
     methods = tuple(_method(m, f"methods[{i}]", limit) for i, m in enumerate(meths))
+    names = [f.family for f in families]
     seen: dict[str, MethodSpec] = {}
     for i, m in enumerate(methods):
-        # one label may be split over K ranges (e.g. a longer limit for larger K), never overlap
+        for f in m.families or ():
+            if f not in names:
+                raise InputError(f"methods[{i}].families", f, f"no [[instances]] family has this name; "
+                                                               f"families: {', '.join(dict.fromkeys(names))}")
+        # one label may be split over K ranges or families (e.g. a longer limit for larger K), never overlap
         for other in [o for o in methods[:i] if o.label == m.label]:
             lo, hi = max(m.min_K, other.min_K), min(m.max_K or 10**9, other.max_K or 10**9)
-            if lo <= hi:
-                raise InputError(f"methods[{i}].label", m.label, "another method with this label covers the same K")
+            shared = (m.families is None or other.families is None or set(m.families) & set(other.families))
+            if lo <= hi and shared:
+                raise InputError(f"methods[{i}].label", m.label,
+                                 "another method with this label covers the same K and families")
         seen[m.label] = m
     rep = _table(t.get("report", {}), "report")
     _known(rep, ("reference", "shift", "target"), "report")

@@ -9,6 +9,7 @@ extended config keeps every finished task.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 from dataclasses import asdict, dataclass
@@ -114,7 +115,11 @@ def _make(recipe_json: str, name: str | None) -> Instance:
         from seamless.scenario import generate_scenario, params_from_dict
 
         sc = generate_scenario(params_from_dict(recipe["params"]), recipe["seed"])
-        return build_instance(sc, name=name).instance
+        built = build_instance(sc, name=name)
+        cl = built.clustering  # what Algorithm 1 did, for the rows' instance_facts (the methods never read it)
+        stats = {"k_initial": cl.k_initial, "k_rounds": cl.num_rounds, "n_max": cl.n_max,
+                 "n_min": int(cl.sizes.min()), "d_max": cl.d_max}
+        return dataclasses.replace(built.instance, source={**built.instance.source, "cluster_stats": stats})
     if gen == "file":
         from seamless.instance import load_instance
 
@@ -133,8 +138,9 @@ def _num_cps(recipe: Mapping[str, Any]) -> int:
 def expand(config: BenchConfig) -> list[Task]:
     """Every task of a config, in config order (families, then methods, then repetitions).
 
-    Methods with ``min_K``/``max_K`` only get the instances in range; for
-    scenario and file instances this builds the instance to count its CPs.
+    Methods with ``families`` only get those families' instances; with
+    ``min_K``/``max_K`` only the instances in range (for scenario and file
+    instances this builds the instance to count its CPs).
 
     Raises
     ------
@@ -148,6 +154,8 @@ def expand(config: BenchConfig) -> list[Task]:
             name = instance_name(recipe, fam.family, pname)
             k = None
             for i, m in enumerate(config.methods):
+                if not m.applies_to_family(fam.family):
+                    continue
                 if m.min_K > 0 or m.max_K is not None:
                     k = _num_cps(recipe) if k is None else k
                     if not m.applies_to(k):

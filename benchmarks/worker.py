@@ -101,6 +101,18 @@ def _plan_facts(out) -> dict[str, Any]:
             "num_stages": None if out.stage_plan is None else len(out.stage_plan.stages)}
 
 
+def _instance_facts(inst) -> dict[str, Any]:
+    """What a row records of its instance: its ``source`` without the scenario's parameters (the recipe has
+    them), the radii and speed, the total hover and the distance of the farthest CP from the BS."""
+    import numpy as np
+
+    facts = {k: v for k, v in (inst.source or {}).items() if k != "params"}
+    far = float(np.max(np.linalg.norm(inst.cp_xy - np.asarray(inst.bs), axis=1))) if inst.num_cps else 0.0
+    facts.update(r_u2u=inst.r_u2u, r_u2b=inst.r_u2b, v_max=inst.v_max,
+                 hover_total=float(sum(cp.hover for cp in inst.cps)), farthest_cp=far)
+    return facts
+
+
 def execute(task: Mapping[str, Any], progress_path: str | None = None) -> dict[str, Any]:
     """Run one task in this process and return its row (never raises for a method's failure).
 
@@ -118,9 +130,8 @@ def execute(task: Mapping[str, Any], progress_path: str | None = None) -> dict[s
         recipe = dict(task["recipe"])
         name = recipe.pop("name", None)
         inst = make_instance(recipe, name)
-        row.update(K=inst.num_cps, M=inst.num_uavs,
-                   instance_facts=json.dumps({k: v for k, v in (inst.source or {}).items() if k != "params"},
-                                             sort_keys=True, default=str))
+        row.update(K=inst.num_cps, M=inst.num_uavs, instance_facts=json.dumps(_instance_facts(inst), sort_keys=True,
+                                                                             default=str))
         method = get_method(task["method"])
         options = method.options_type.from_mapping(task["options"], "options", bench=True)
         options = method.task_options(options, float(task["time_limit"]))
