@@ -1,4 +1,5 @@
-"""``seamless reproduce``: the paper's simulation (``benchmarks/reproduce.py``)."""
+"""The subcommands of the benchmarks: ``seamless reproduce`` (:mod:`benchmarks.reproduce`), ``seamless bench``
+and ``seamless bench-report``."""
 
 from __future__ import annotations
 
@@ -8,18 +9,20 @@ from seamless.cli import EXIT_OK, register
 
 
 def _add(p: argparse.ArgumentParser) -> None:
-    p.add_argument("args", nargs=argparse.REMAINDER,
-                   help="options of python -m benchmarks.reproduce (--out, --seeds, --experiments, --workers, --quick, --fresh)")
+    from benchmarks.reproduce import add_arguments
+
+    add_arguments(p)
 
 
 def _run(args: argparse.Namespace) -> int:
-    from benchmarks.reproduce import main
+    from benchmarks.reproduce import finish_args, run
 
-    main(args.args)
+    run(finish_args(args))
     return EXIT_OK
 
 
-register("reproduce", "reproduce the paper's simulation (section IV) into results/reproduction", _add, _run)
+register("reproduce", "reproduce the paper's simulation (section IV) through the benchmark runner: "
+                      "runs, comparison report and figures in --out (default results/reproduction)", _add, _run)
 
 
 # -- seamless bench -----------------------------------------------------------------------------

@@ -30,7 +30,8 @@ import pandas as pd
 
 __all__ = [
     "load_results", "gap_table", "shifted_geomean", "performance_profile", "time_to_target",
-    "primal_integral", "sweep_summary", "write_report", "HEURISTICS", "EXACT",
+    "primal_integral", "ci95", "sweep_summary", "line_styles", "plot_lines", "plot_profile", "plot_sweep", "fmt",
+    "md_table", "write_report", "HEURISTICS", "EXACT",
 ]
 
 HEURISTICS = ("pmtp", "ttp", "cstp", "refine")
@@ -226,100 +227,173 @@ def primal_integral(df: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def sweep_summary(df: pd.DataFrame) -> pd.DataFrame:
-    """Completion time against each swept parameter: mean, 95 % t-interval, seeds, per label."""
+def ci95(values: Iterable[float]) -> float:
+    """Half-width of the 95 % confidence interval of the mean: ``t(0.975, n - 1) s / sqrt(n)``.
+
+    ``s`` is the sample standard deviation of the values that are not NaN,
+    ``n`` their number; NaN with fewer than two. The one interval every report
+    here uses (sweeps, the paper's comparison).
+    """
     from scipy import stats
 
+    v = pd.Series(list(values), dtype="float64").dropna()
+    n = len(v)
+    if n < 2:
+        return math.nan
+    return float(stats.t.ppf(0.975, n - 1) * v.std(ddof=1) / math.sqrt(n))
+
+
+def sweep_summary(df: pd.DataFrame) -> pd.DataFrame:
+    """Completion time against each swept parameter: mean, 95 % t-interval (:func:`ci95`), seeds, per label."""
     d = df[df["sweep_param"].notna() & df["completion_time"].notna()]
     if d.empty:
         return pd.DataFrame(columns=["family", "sweep_param", "sweep_value", "label", "n", "mean", "ci95"])
     # repetitions of a seed are one measurement
     per_seed = d.groupby(["family", "sweep_param", "sweep_value", "label", "instance"])["completion_time"].median()
     g = per_seed.groupby(["family", "sweep_param", "sweep_value", "label"])
-    out = g.agg(n="count", mean="mean", sd="std").reset_index()
-    out["ci95"] = [stats.t.ppf(0.975, n - 1) * sd / math.sqrt(n) if n > 1 else math.nan
-                   for n, sd in zip(out["n"], out["sd"])]
-    return out.drop(columns=["sd"])
+    return g.agg(n="count", mean="mean", ci95=ci95).reset_index()
 
 
 # -- figures --------------------------------------------------------------------------------------
-def _axes(ax):
+#: Line styles cycled over the labels of a figure: colour, marker and dash all change, so that curves that
+#: coincide (several exact methods with the same optimum) stay distinguishable.
+_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown", "tab:pink", "tab:gray",
+            "tab:olive", "tab:cyan", "black")
+_MARKERS = ("o", "s", "^", "v", "D", "P", "X", "<", ">", "*", "h")
+_DASHES = ("-", "--", "-.", ":", (0, (5, 1, 1, 1)), (0, (3, 1, 1, 1, 1, 1)))
+
+
+def line_styles(labels: Sequence[str], fixed: dict[str, dict] | None = None) -> dict[str, dict]:
+    """A distinct ``(color, marker, linestyle)`` for every label (``fixed`` overrides some)."""
+    out = {}
+    for i, lab in enumerate(labels):
+        out[lab] = {"color": _COLOURS[i % len(_COLOURS)], "marker": _MARKERS[i % len(_MARKERS)],
+                    "linestyle": _DASHES[i % len(_DASHES)]}
+        out[lab].update((fixed or {}).get(lab, {}))
+    return out
+
+
+def _axes(ax, width: float = 7.5):
     """``(fig, ax)``: a new figure when ``ax`` is None (then the caller saves and closes it)."""
     import matplotlib.pyplot as plt
 
     if ax is not None:
         return None, ax
-    return plt.subplots(figsize=(6, 4))
+    return plt.subplots(figsize=(width, 4.2))
 
 
 def _finish(fig, ax, path: Path | None):
+    """Legend outside the axes (it never covers a curve); save and close when ``path`` is given."""
     import matplotlib.pyplot as plt
 
-    ax.legend(fontsize=8)
+    handles, _ = ax.get_legend_handles_labels()
+    if handles:
+        ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0, frameon=False)
     if fig is not None and path is not None:
         fig.tight_layout()
-        fig.savefig(path, dpi=110)
+        fig.savefig(path, dpi=110, bbox_inches="tight")
         plt.close(fig)
     return ax
 
 
 def plot_profile(prof: pd.DataFrame, title: str, path: Path | None = None, ax=None):
-    """Step curves of :func:`performance_profile`; saved to ``path`` if given."""
+    """Step curves of :func:`performance_profile`, one style per method; saved to ``path`` if given.
+
+    Curves that coincide are drawn thinner the later they come, so that each one
+    shows beside the others.
+    """
     from matplotlib.ticker import ScalarFormatter
 
     fig, ax = _axes(ax)
-    for lab, d in prof.groupby("label", sort=False):
-        ax.step(d["tau"], d["share"], where="post", label=lab)
+    labels = list(dict.fromkeys(prof["label"]))
+    styles = line_styles(labels)
+    for i, lab in enumerate(labels):
+        d = prof[prof["label"] == lab]
+        st = styles[lab]
+        ax.step(d["tau"], d["share"], where="post", label=lab, color=st["color"], linestyle=st["linestyle"],
+                linewidth=max(3.0 - 0.22 * i, 0.9), marker=st["marker"], markevery=max(len(d) // 6, 1),
+                markersize=4, alpha=0.9)
     ax.set_xscale("log", base=2)
     ax.xaxis.set_major_formatter(ScalarFormatter())
     ax.set_xlabel("tau (ratio to the best on the instance, log scale)")
     ax.set_ylabel("share of instances")
-    ax.set_ylim(0, 1.02)
-    ax.set_title(title)
+    ax.set_ylim(0, 1.05)
+    ax.set_title(title, fontsize=10)
+    ax.grid(alpha=0.3)
+    return _finish(fig, ax, path)
+
+
+def plot_lines(data: pd.DataFrame, x: str, *, label: str = "label", mean: str = "mean", ci: str | None = "ci95",
+               xlabel: str = "", ylabel: str = "", title: str = "", styles: dict[str, dict] | None = None,
+               path: Path | None = None, ax=None):
+    """One line per ``label`` of ``mean`` against ``x``, with a band of +- ``ci`` (the 95 % half-width).
+
+    The one plotting path of the sweep figures (``report.md``'s and the
+    paper's). Distinct styles (:func:`line_styles`), legend outside.
+    """
+    fig, ax = _axes(ax)
+    labels = list(dict.fromkeys(data[label]))
+    styles = line_styles(labels, styles)
+    for lab in labels:
+        g = data[data[label] == lab].sort_values(x)
+        st = styles[lab]
+        ax.plot(g[x], g[mean], label=lab, color=st["color"], marker=st["marker"] or None,
+                linestyle=st["linestyle"], markersize=5)
+        if ci is not None and ci in g:
+            band = g[ci].fillna(0.0)
+            ax.fill_between(g[x], g[mean] - band, g[mean] + band, color=st["color"], alpha=0.15, lw=0)
+    ax.set_xlabel(xlabel or x)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title, fontsize=9)
+    ax.grid(alpha=0.3)
     return _finish(fig, ax, path)
 
 
 def plot_sweep(summary: pd.DataFrame, family: str, param: str, path: Path | None = None, ax=None):
     """Mean completion time against the swept parameter with 95 % bands (:func:`sweep_summary`)."""
-    fig, ax = _axes(ax)
     d = summary[(summary["family"] == family) & (summary["sweep_param"] == param)]
-    for lab, g in d.groupby("label", sort=False):
-        g = g.sort_values("sweep_value")
-        ax.plot(g["sweep_value"], g["mean"], marker="o", label=lab)
-        ci = g["ci95"].fillna(0.0)
-        ax.fill_between(g["sweep_value"], g["mean"] - ci, g["mean"] + ci, alpha=0.2)
-    ax.set_xlabel(param)
-    ax.set_ylabel("completion time (s), mean and 95 % CI")
-    ax.set_title(family)
-    return _finish(fig, ax, path)
+    return plot_lines(d, "sweep_value", xlabel=param, ylabel="completion time (s), mean and 95 % CI",
+                      title=family, path=path, ax=ax)
 
 
 # -- Markdown -------------------------------------------------------------------------------------
-def _fmt(x, nd: int = 1, pct: bool = False) -> str:
-    if x is None or (isinstance(x, float) and math.isnan(x)) or x is pd.NA:
+def fmt(x, nd: int = 1, pct: bool = False) -> str:
+    """A number with ``nd`` decimals (``pct``: a fraction as per cent, ``0.0123 -> 1.23 %``); ``n/a`` for a
+    missing value, ``yes``/``NO`` for a truth value; a value that rounds to zero never shows a minus sign."""
+    if x is None or x is pd.NA or (isinstance(x, float) and math.isnan(x)):
         return "n/a"
+    if isinstance(x, str):
+        return x
+    if isinstance(x, (bool, np.bool_)):
+        return "yes" if x else "NO"
     try:
         if pd.isna(x):
             return "n/a"
     except (TypeError, ValueError):
         pass
-    if isinstance(x, str):
-        return x
-    return f"{100 * x:.{nd}f} %" if pct else f"{x:.{nd}f}"
+    v = 100 * float(x) if pct else float(x)
+    text = f"{v:.{nd}f}"
+    if text.startswith("-") and float(text) == 0:
+        text = text[1:]
+    return f"{text} %" if pct else text
 
 
-def _md(df: pd.DataFrame, cols: Sequence[tuple[str, str, int | None, bool]]) -> list[str]:
-    head = "| " + " | ".join(h for _, h, _, _ in cols) + " |"
-    sep = "|" + "|".join("---" for _ in cols) + "|"
-    lines = [head, sep]
+def md_table(df: pd.DataFrame, cols: Sequence[tuple]) -> list[str]:
+    """Markdown table lines; ``cols`` are ``(column, heading, decimals[, per cent])``, decimals ``None``: as is."""
+    cols = [tuple(c) + (False,) * (4 - len(c)) for c in cols]
+    lines = ["| " + " | ".join(h for _, h, _, _ in cols) + " |", "| " + " | ".join("---" for _ in cols) + " |"]
     for _, r in df.iterrows():
         cells = []
         for c, _, nd, pct in cols:
             v = r.get(c)
-            cells.append(str(v) if nd is None and not pct and v is not None and not pd.isna(v)
-                         else _fmt(v, nd if nd is not None else 2, pct))
+            missing = v is None or v is pd.NA or (isinstance(v, float) and math.isnan(v))
+            cells.append(str(v) if nd is None and not pct and not missing and not isinstance(v, (bool, np.bool_))
+                         else fmt(v, nd if nd is not None else 2, pct))
         lines.append("| " + " | ".join(cells) + " |")
     return lines
+
+
+_fmt, _md = fmt, md_table
 
 
 def _environment_lines(df: pd.DataFrame) -> list[str]:
