@@ -202,6 +202,38 @@ def highs_solve(opt, model: pyo.ConcreteModel, *, time_limit: float | None, gap:
                      **({"solver_options": dict(highs_options)} if highs_options else {}))
 
 
+class _RootBound:
+    """HiGHS's dual bound when its branch-and-bound leaves the root node, heard through its MIP callback.
+
+    HiGHS reports, at every MIP interrupt check, the nodes it has searched and
+    its dual bound. The root bound is the last bound reported while no node
+    has been searched yet: the LP bound after presolve, root cuts and any root
+    restart. A solve that never leaves the root (solved there, or stopped by a
+    limit) has its final bound as its root bound. Subscribing goes through
+    highspy's own callback list, so other listeners on the same solver keep theirs.
+    """
+
+    def __init__(self, highs) -> None:
+        import highspy
+
+        self.bound: float | None = None
+        self.left_root = False
+        self._hook = highs.callbacks[int(highspy.cb.HighsCallbackType.kCallbackMipInterrupt)]
+        self._hook.subscribe(self._hear)
+
+    def _hear(self, event) -> None:
+        out = event.data_out
+        if out.mip_node_count > 0:
+            self.left_root = True
+        elif not self.left_root and math.isfinite(out.mip_dual_bound):
+            self.bound = float(out.mip_dual_bound)
+
+    def close(self, final: float | None) -> float | None:
+        """Stop listening; the root bound (``final`` if the search never left the root)."""
+        self._hook.unsubscribe(self._hear)
+        return self.bound if self.left_root else final
+
+
 def solve_milp(instance: Instance, options: MilpOptions, *, time_limit: float | None = None,
                gap: float | None = None, threads: int | None = None,
                warm_start: StagePlan | None = None, mps_path: str | None = None,
@@ -214,6 +246,9 @@ def solve_milp(instance: Instance, options: MilpOptions, *, time_limit: float | 
     all rounds together) is spent. Every round's model is a relaxation of the
     exact model, so the best dual bound of any round is a valid lower bound.
     ``highs_options`` are passed to HiGHS as they are (``solver_options``).
+    The run records HiGHS's root bound too (``MilpRun.root_bound``, :class:`_RootBound`;
+    with rounds, the best round's), so that what the search added beyond the
+    root is measured rather than inferred.
     """
     notes: list[str] = []
     t0 = time.perf_counter()
@@ -225,7 +260,7 @@ def solve_milp(instance: Instance, options: MilpOptions, *, time_limit: float | 
     nv, nb, nc = count_model(sm.model)
     opt = SolverFactory("highs")
     t1 = time.perf_counter()
-    best_bound, res, tc, rounds, total_nodes = None, None, None, 0, 0
+    best_bound, root_bound, res, tc, rounds, total_nodes = None, None, None, None, 0, 0
     plan = None
     while True:
         if warm_start is not None:
@@ -234,12 +269,18 @@ def solve_milp(instance: Instance, options: MilpOptions, *, time_limit: float | 
                 notes.append(f"warm-started from {warm_start.method}" if ok
                              else f"warm start from {warm_start.method} does not fit this model; not used")
         left = None if time_limit is None else max(time_limit - (time.perf_counter() - t1), 0.01)
+        if getattr(opt, "_model", None) is not sm.model:  # as Pyomo's solve() would, so that the callback
+            opt.set_instance(sm.model)                    # listens to the solver that runs
+        root = _RootBound(opt._solver_model)
         res = highs_solve(opt, sm.model, time_limit=left, gap=gap, threads=threads, highs_options=highs_options)
         tc = res.termination_condition
         total_nodes += int(getattr(res.extra_info, "mip_node_count", 0) or 0)
         bound = res.objective_bound
         if tc == TerminationCondition.provenInfeasible:
             bound = math.inf
+        rb = root.close(bound)
+        if rb is not None:  # each round's root bound; the best over the rounds, as for the final bound
+            root_bound = rb if root_bound is None else max(root_bound, rb)
         if bound is not None:
             best_bound = bound if best_bound is None else max(best_bound, bound)
         if res.incumbent_objective is None:
@@ -270,6 +311,7 @@ def solve_milp(instance: Instance, options: MilpOptions, *, time_limit: float | 
         num_vars=nv,
         num_binaries=nb,
         num_constraints=nc,
+        root_bound=None if root_bound is None else float(root_bound),
     )
     return run, notes
 

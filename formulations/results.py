@@ -49,6 +49,7 @@ class MilpRun:
     num_vars: int
     num_binaries: int
     num_constraints: int
+    root_bound: float | None = None  # HiGHS's dual bound when its search left the root node
 
     @property
     def gap(self) -> float | None:
