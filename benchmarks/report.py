@@ -28,9 +28,11 @@ from typing import Iterable, Sequence
 import numpy as np
 import pandas as pd
 
+from benchmarks.figures import line_styles, plot_lines, plot_profile, plot_sweep  # noqa: F401 (part of this API)
+
 __all__ = [
     "load_results", "gap_table", "shifted_geomean", "performance_profile", "time_to_target",
-    "primal_integral", "ci95", "sweep_summary", "line_styles", "plot_lines", "plot_profile", "plot_sweep", "fmt",
+    "primal_integral", "ci95", "sweep_summary", "certified_excess", "excess_means", "problem_of", "line_styles", "plot_lines", "plot_profile", "plot_sweep", "fmt",
     "md_table", "write_report", "HEURISTICS", "EXACT",
 ]
 
@@ -65,15 +67,43 @@ def _per_instance(df: pd.DataFrame, label: str) -> pd.DataFrame:
     ).reset_index()
 
 
-def gap_table(df: pd.DataFrame, reference: str) -> pd.DataFrame:
-    """Per instance: ``T_low``, the reference's certified interval, every method against it.
+#: Planners whose verified plans are region stage plans: plans of p2-region (docs/model.md section 11), so an
+#: upper bound on its optimum wherever the reference did not run.
+REGION_STAGE_PLANNERS = ("pmtp", "cstp", "refine")
 
-    Columns ``<label>`` hold completion times (heuristics) or upper bounds
-    (exact methods); ``<label>_vs_upper`` is ``(t - U) / U`` against the
-    reference's upper bound ``U`` (a method at or below ``U`` has a gap of at
-    most 0 to the optimum), ``<label>_vs_lower`` is ``(t - L) / t`` against its
-    lower bound ``L``, the most the method can be above the optimum. ``t_low_gap``
-    is ``(U - T_low) / U``: how far below the best plan ``T_low`` lies.
+
+def _assignment(df: pd.DataFrame, label: str) -> str:
+    """``region`` or ``joint``: the assignment a label ran with (its recorded settings, else its options)."""
+    d = df[df["label"] == label]
+    for col in ("settings", "options"):
+        if col in d:
+            for raw in d[col].dropna():
+                try:
+                    return json.loads(raw).get("assignment", "region")
+                except (TypeError, ValueError):
+                    continue
+    return "region"
+
+
+def certified_excess(t, lower, upper):
+    """The excess ``(t - opt) / opt`` of a plan of completion time ``t`` over an optimum known to lie in
+    ``[lower, upper]``: it lies in ``[(t - U) / U, (t - L) / L]`` (it falls as the optimum grows)."""
+    return (t - upper) / upper, (t - lower) / lower
+
+
+def gap_table(df: pd.DataFrame, reference: str) -> pd.DataFrame:
+    """Per instance: ``T_low``, the certified interval of the reference's problem, every method against it.
+
+    The interval ``[lower, upper]`` is the reference's where it ran
+    (``interval_from = reference``); elsewhere, when the reference solves a
+    region problem, ``[T_low, best verified plan of a region stage planner]``
+    (``interval_from = T_low + plans``; both hold for p2-region with any number
+    of stages). ``ref_*`` are the reference's own columns. Columns ``<label>``
+    hold completion times (heuristics) or upper bounds (exact methods);
+    ``<label>_vs_upper = (t - U) / U`` and ``<label>_vs_lower = (t - L) / L``
+    are the ends of the method's certified excess over the optimum
+    (:func:`certified_excess`). ``t_low_gap = (U - T_low) / U`` is how far below
+    the best plan ``T_low`` lies.
     """
     base = df.groupby("instance", sort=False).agg(family=("family", "first"), K=("K", "first"),
                                                    M=("M", "first")).reset_index()
@@ -85,7 +115,18 @@ def gap_table(df: pd.DataFrame, reference: str) -> pd.DataFrame:
     if not bound.empty:
         out = out.merge(bound[["instance", "lower_bound"]].rename(columns={"lower_bound": "t_low"}),
                         on="instance", how="left")
-        out["t_low_gap"] = (out["ref_upper"] - out["t_low"]) / out["ref_upper"]
+    has_ref = out["ref_lower"].notna() & out["ref_upper"].notna()
+    out["lower"], out["upper"] = out["ref_lower"].where(has_ref), out["ref_upper"].where(has_ref)
+    out["interval_from"] = pd.Series(["reference" if h else None for h in has_ref], index=out.index, dtype=object)
+    if "t_low" in out and _assignment(df, reference) == "region":
+        plans = df[df["method"].isin(REGION_STAGE_PLANNERS)].groupby("instance")["completion_time"].min()
+        best = out["instance"].map(plans)
+        fill = ~has_ref & out["t_low"].notna() & best.notna()
+        out.loc[fill, "lower"], out.loc[fill, "upper"] = out.loc[fill, "t_low"], best[fill]
+        out.loc[fill, "interval_from"] = "T_low + plans"
+    out["gap"] = ((out["upper"] - out["lower"]) / out["upper"]).clip(lower=0.0)
+    if "t_low" in out:
+        out["t_low_gap"] = (out["upper"] - out["t_low"]) / out["upper"]
     for label in dict.fromkeys(df["label"]):
         if label == reference or df.loc[df["label"] == label, "method"].iloc[0] == "bound":
             continue
@@ -95,9 +136,35 @@ def gap_table(df: pd.DataFrame, reference: str) -> pd.DataFrame:
         if df.loc[df["label"] == label, "method"].iloc[0] in EXACT:
             part[f"{label}_lower"] = d["lower_bound"]
         out = out.merge(part, on="instance", how="left")
-        out[f"{label}_vs_upper"] = (out[label] - out["ref_upper"]) / out["ref_upper"]
-        out[f"{label}_vs_lower"] = (out[label] - out["ref_lower"]) / out[label]
+        out[f"{label}_vs_upper"], out[f"{label}_vs_lower"] = certified_excess(out[label], out["lower"], out["upper"])
     return out
+
+
+def excess_means(gt: pd.DataFrame, labels: Sequence[str]) -> pd.DataFrame:
+    """Per label, over every instance with a certified interval and a plan of the label: the mean and the
+    worst of both ends of its certified excess (``[(t - U) / U, (t - L) / L]``), how many instances, how many
+    of them the interval closes (gap at most :data:`PROVEN_GAP`), and how many have no plan of the label.
+
+    The mean of the exact excesses lies between the two means: a statement about every instance, not only
+    about the ones an exact method happened to prove.
+    """
+    rows = []
+    with_interval = gt["lower"].notna() & gt["upper"].notna()
+    for lab in labels:
+        if f"{lab}_vs_upper" not in gt:
+            continue
+        d = gt[with_interval & gt[lab].notna()]
+        rows.append({"label": lab, "instances": len(d), "closed": int((d["gap"] <= PROVEN_GAP).sum()),
+                     "no_plan": int((with_interval & gt[lab].isna()).sum()),
+                     "mean_low": d[f"{lab}_vs_upper"].mean(), "mean_high": d[f"{lab}_vs_lower"].mean(),
+                     "worst_low": d[f"{lab}_vs_upper"].max(), "worst_high": d[f"{lab}_vs_lower"].max()})
+    if "t_low" in gt:  # how far T_low lies below the optimum: in [(L - T_low) / L, (U - T_low) / U]
+        d = gt[with_interval & gt["t_low"].notna()]
+        lo, hi = (d["lower"] - d["t_low"]) / d["lower"], (d["upper"] - d["t_low"]) / d["upper"]
+        rows.append({"label": "T_low (below)", "instances": len(d), "closed": int((d["gap"] <= PROVEN_GAP).sum()),
+                     "no_plan": 0, "mean_low": lo.mean(), "mean_high": hi.mean(), "worst_low": lo.max(),
+                     "worst_high": hi.max()})
+    return pd.DataFrame(rows)
 
 
 def interval_agreement(df: pd.DataFrame, reference: str, rel: float = 1e-6) -> pd.DataFrame:
@@ -254,108 +321,6 @@ def sweep_summary(df: pd.DataFrame) -> pd.DataFrame:
     return g.agg(n="count", mean="mean", ci95=ci95).reset_index()
 
 
-# -- figures --------------------------------------------------------------------------------------
-#: Line styles cycled over the labels of a figure: colour, marker and dash all change, so that curves that
-#: coincide (several exact methods with the same optimum) stay distinguishable.
-_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown", "tab:pink", "tab:gray",
-            "tab:olive", "tab:cyan", "black")
-_MARKERS = ("o", "s", "^", "v", "D", "P", "X", "<", ">", "*", "h")
-_DASHES = ("-", "--", "-.", ":", (0, (5, 1, 1, 1)), (0, (3, 1, 1, 1, 1, 1)))
-
-
-def line_styles(labels: Sequence[str], fixed: dict[str, dict] | None = None) -> dict[str, dict]:
-    """A distinct ``(color, marker, linestyle)`` for every label (``fixed`` overrides some)."""
-    out = {}
-    for i, lab in enumerate(labels):
-        out[lab] = {"color": _COLOURS[i % len(_COLOURS)], "marker": _MARKERS[i % len(_MARKERS)],
-                    "linestyle": _DASHES[i % len(_DASHES)]}
-        out[lab].update((fixed or {}).get(lab, {}))
-    return out
-
-
-def _axes(ax, width: float = 7.5):
-    """``(fig, ax)``: a new figure when ``ax`` is None (then the caller saves and closes it)."""
-    import matplotlib.pyplot as plt
-
-    if ax is not None:
-        return None, ax
-    return plt.subplots(figsize=(width, 4.2))
-
-
-def _finish(fig, ax, path: Path | None):
-    """Legend outside the axes (it never covers a curve); save and close when ``path`` is given."""
-    import matplotlib.pyplot as plt
-
-    handles, _ = ax.get_legend_handles_labels()
-    if handles:
-        ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0, frameon=False)
-    if fig is not None and path is not None:
-        fig.tight_layout()
-        fig.savefig(path, dpi=110, bbox_inches="tight")
-        plt.close(fig)
-    return ax
-
-
-def plot_profile(prof: pd.DataFrame, title: str, path: Path | None = None, ax=None):
-    """Step curves of :func:`performance_profile`, one style per method; saved to ``path`` if given.
-
-    Curves that coincide are drawn thinner the later they come, so that each one
-    shows beside the others.
-    """
-    from matplotlib.ticker import ScalarFormatter
-
-    fig, ax = _axes(ax)
-    labels = list(dict.fromkeys(prof["label"]))
-    styles = line_styles(labels)
-    for i, lab in enumerate(labels):
-        d = prof[prof["label"] == lab]
-        st = styles[lab]
-        ax.step(d["tau"], d["share"], where="post", label=lab, color=st["color"], linestyle=st["linestyle"],
-                linewidth=max(3.0 - 0.22 * i, 0.9), marker=st["marker"], markevery=max(len(d) // 6, 1),
-                markersize=4, alpha=0.9)
-    ax.set_xscale("log", base=2)
-    ax.xaxis.set_major_formatter(ScalarFormatter())
-    ax.set_xlabel("tau (ratio to the best on the instance, log scale)")
-    ax.set_ylabel("share of instances")
-    ax.set_ylim(0, 1.05)
-    ax.set_title(title, fontsize=10)
-    ax.grid(alpha=0.3)
-    return _finish(fig, ax, path)
-
-
-def plot_lines(data: pd.DataFrame, x: str, *, label: str = "label", mean: str = "mean", ci: str | None = "ci95",
-               xlabel: str = "", ylabel: str = "", title: str = "", styles: dict[str, dict] | None = None,
-               path: Path | None = None, ax=None):
-    """One line per ``label`` of ``mean`` against ``x``, with a band of +- ``ci`` (the 95 % half-width).
-
-    The one plotting path of the sweep figures (``report.md``'s and the
-    paper's). Distinct styles (:func:`line_styles`), legend outside.
-    """
-    fig, ax = _axes(ax)
-    labels = list(dict.fromkeys(data[label]))
-    styles = line_styles(labels, styles)
-    for lab in labels:
-        g = data[data[label] == lab].sort_values(x)
-        st = styles[lab]
-        ax.plot(g[x], g[mean], label=lab, color=st["color"], marker=st["marker"] or None,
-                linestyle=st["linestyle"], markersize=5)
-        if ci is not None and ci in g:
-            band = g[ci].fillna(0.0)
-            ax.fill_between(g[x], g[mean] - band, g[mean] + band, color=st["color"], alpha=0.15, lw=0)
-    ax.set_xlabel(xlabel or x)
-    ax.set_ylabel(ylabel)
-    ax.set_title(title, fontsize=9)
-    ax.grid(alpha=0.3)
-    return _finish(fig, ax, path)
-
-
-def plot_sweep(summary: pd.DataFrame, family: str, param: str, path: Path | None = None, ax=None):
-    """Mean completion time against the swept parameter with 95 % bands (:func:`sweep_summary`)."""
-    d = summary[(summary["family"] == family) & (summary["sweep_param"] == param)]
-    return plot_lines(d, "sweep_value", xlabel=param, ylabel="completion time (s), mean and 95 % CI",
-                      title=family, path=path, ax=ax)
-
-
 # -- Markdown -------------------------------------------------------------------------------------
 def fmt(x, nd: int = 1, pct: bool = False) -> str:
     """A number with ``nd`` decimals (``pct``: a fraction as per cent, ``0.0123 -> 1.23 %``); ``n/a`` for a
@@ -413,6 +378,75 @@ def _environment_lines(df: pd.DataFrame) -> list[str]:
     return out
 
 
+def problem_of(df: pd.DataFrame, label: str) -> str:
+    """The problem a label's method solves (docs/model.md section 11): ``p1-`` for the time-indexed MILP,
+    ``p2-`` for the stage formulations (and the heuristics' stage plans), with its assignment."""
+    method = df.loc[df["label"] == label, "method"].iloc[0]
+    return f"{'p1' if method == 'time-milp' else 'p2'}-{_assignment(df, label)}"
+
+
+def _interval_cell(lo, hi) -> str:
+    if pd.isna(lo) or pd.isna(hi):
+        return "n/a"
+    a, b = fmt(lo, 2, True), fmt(hi, 2, True)
+    return a if a == b else f"{a[:-2]} to {b}"
+
+
+def _gap_lines(df: pd.DataFrame, reference: str, out: Path) -> list[str]:
+    """The gap-table section of ``report.md`` (and ``gap_table.csv``)."""
+    gt = gap_table(df, reference)
+    others = [lab for lab in dict.fromkeys(df["label"]) if f"{lab}_vs_upper" in gt]
+    problem = problem_of(df, reference)
+    lines = [f"## Gap table against `{reference}` ({problem})", "",
+             f"`[lower, upper]`: the certified interval of the optimum of `{problem}` (docs/model.md section 11): "
+             f"`{reference}`'s where it ran" + (", else `[T_low, best verified region stage plan]` (`from`: "
+                                                "`T_low + plans`)" if problem.endswith("region") else "")
+             + "; `gap` its relative width; `T_low` of eq. (28). Below, every other method's completion time (its "
+               "upper bound, for an exact method) and its certified excess over the optimum, "
+               "`[(t - upper) / upper, (t - lower) / lower]` (one number where the interval is closed); a negative "
+               "excess is a plan of a wider problem (joint assignment, P1) below this problem's optimum.", ""]
+    cols = [("instance", "instance", None), ("K", "K", None), ("M", "M", None)]
+    if "t_low" in gt:
+        cols.append(("t_low", "T_low", 1))
+    cols += [("lower", "lower", 1), ("upper", "upper", 1), ("gap", "gap", 3, True), ("interval_from", "from", None),
+             ("ref_status", f"{reference} status", None)]
+    if "t_low_gap" in gt:
+        cols.append(("t_low_gap", "T_low below upper", 2, True))
+    lines += md_table(gt, cols) + [""]
+    show = gt[["instance"]].copy()
+    cols = [("instance", "instance", None)]
+    for lab in others:
+        show[lab] = gt[lab]
+        show[f"{lab}_x"] = [_interval_cell(a, b) for a, b in zip(gt[f"{lab}_vs_upper"], gt[f"{lab}_vs_lower"])]
+        cols += [(lab, lab, 1), (f"{lab}_x", "excess", None)]
+    lines += md_table(show, cols) + [""]
+    means = excess_means(gt, others)
+    n_int = int((gt["lower"].notna() & gt["upper"].notna()).sum())
+    if len(means):
+        lines += [f"Means over every instance with a certified interval ({n_int} of {len(gt)}; the interval is "
+                  f"closed on {int((gt['gap'] <= PROVEN_GAP).sum())}): the mean excess over the optimum lies between "
+                  "the mean of the low ends and the mean of the high ends; `worst` likewise. Not a mean over the "
+                  "proven instances only.", ""]
+        m = means.assign(mean=[_interval_cell(a, b) for a, b in zip(means.mean_low, means.mean_high)],
+                         worst=[_interval_cell(a, b) for a, b in zip(means.worst_low, means.worst_high)])
+        lines += md_table(m, [("label", "method", None), ("instances", "instances", None),
+                              ("closed", "closed", None), ("no_plan", "no plan", None),
+                              ("mean", "mean excess", None), ("worst", "worst", None)]) + [""]
+        lines += ["(`T_low (below)`: how far T_low lies below the optimum, `[(lower - T_low) / lower, "
+                  "(upper - T_low) / upper]`.)", ""] if "t_low" in gt else []
+    agree = interval_agreement(df, reference)
+    if len(agree):
+        lines += [f"### Other exact methods against `{reference}`'s interval", "",
+                  "Where the other method proved optimality (gap at most 1e-5): is its optimum inside the "
+                  "reference's certified interval (1e-6 relative slack)? A model of the same problem must land "
+                  "inside; a relaxation (joint assignment against region) or the time-indexed P1 (no synchronised "
+                  "stages) may land below.", ""]
+        lines += md_table(agree, [("label", "method", None), ("proven", "proven", None), ("inside", "inside", None),
+                                  ("below", "below", None), ("above", "above", None)]) + [""]
+    gt.to_csv(out / "gap_table.csv", index=False)
+    return lines
+
+
 def write_report(out: str | Path, df: pd.DataFrame | None = None, *, name: str = "", description: str = "",
                  command: str = "", reference: str | None = None, shift: float = 10.0,
                  target: float = 0.01) -> Path:
@@ -443,68 +477,31 @@ def write_report(out: str | Path, df: pd.DataFrame | None = None, *, name: str =
         lines.append("")
 
     if reference is not None and (df["label"] == reference).any():
-        gt = gap_table(df, reference)
-        others = [lab for lab in dict.fromkeys(df["label"]) if f"{lab}_vs_upper" in gt]
-        lines += [f"## Gap table against `{reference}`", "",
-                  f"Certified interval `[lower, upper]` of `{reference}`; `T_low` of eq. (28); every other method's "
-                  "completion time (upper bound for exact methods), its excess over the reference's upper bound "
-                  "`(t - U) / U` and at most `(t - L) / t` over the optimum.", ""]
-        cols = [("instance", "instance", None, False), ("K", "K", None, False), ("M", "M", None, False)]
-        if "t_low" in gt:
-            cols.append(("t_low", "T_low", 1, False))
-        cols += [("ref_lower", "lower", 1, False), ("ref_upper", "upper", 1, False), ("ref_gap", "gap", 3, True),
-                 ("ref_status", "status", None, False)]
-        if "t_low_gap" in gt:
-            cols.append(("t_low_gap", "T_low below upper", 2, True))
-        lines += _md(gt, cols)
-        lines.append("")
-        cols = [("instance", "instance", None, False)]
-        for lab in others:
-            cols += [(lab, lab, 1, False), (f"{lab}_vs_upper", f"{lab} vs U", 2, True)]
-        lines += _md(gt, cols)
-        lines.append("")
-        proven = gt[gt["ref_gap"] <= PROVEN_GAP]
-        if len(proven):
-            lines += [f"On the {len(proven)} of {len(gt)} instances the reference proved optimal:", ""]
-            for lab in others:
-                v = proven[f"{lab}_vs_upper"].dropna()
-                if len(v):
-                    lines.append(f"- {lab}: mean {_fmt(v.mean(), 2, True)}, worst {_fmt(v.max(), 2, True)} "
-                                 f"above the optimum ({len(v)} instances)")
-            if "t_low_gap" in proven:
-                v = proven["t_low_gap"].dropna()
-                if len(v):
-                    lines.append(f"- T_low: mean {_fmt(v.mean(), 2, True)}, worst {_fmt(v.max(), 2, True)} "
-                                 "below the optimum")
-            lines.append("")
-        agree = interval_agreement(df, reference)
-        if len(agree):
-            lines += [f"### Other exact methods against `{reference}`'s interval", "",
-                      "Where the other method proved optimality (gap at most 1e-5): is its optimum inside the "
-                      "reference's certified interval (1e-6 relative slack)? A model of the same problem must land "
-                      "inside; a relaxation (joint assignment against region) or the time-indexed P1 (no synchronised stages) may land below.", ""]
-            lines += _md(agree, [("label", "method", None, False), ("proven", "proven", None, False),
-                                 ("inside", "inside", None, False), ("below", "below", None, False),
-                                 ("above", "above", None, False)])
-            lines.append("")
-        gt.to_csv(out / "gap_table.csv", index=False)
+        lines += _gap_lines(df, reference, out)
 
     lines += ["## Performance profiles", "",
-              "Dolan-Moré: the share of instances on which a method is within a factor tau of the best.", ""]
+              "Dolan-Moré: the share of instances on which a method is within a factor tau of the best. Each "
+              "profile counts only the instances that every method in it was run on.", ""]
     exact = [lab for lab in dict.fromkeys(df["label"]) if df.loc[df["label"] == lab, "method"].iloc[0] in EXACT]
-    lines += ["Each profile counts only the instances that every method in it was run on.", ""]
-    if exact:
-        prof = performance_profile(df, "time", exact)
-        if not prof.empty:
-            plot_profile(prof, "time to a proven result", out / "profile_time.png")
-            lines += ["![time profile](profile_time.png)", "",
-                      "Time profile of the exact methods: wall time of tasks that proved optimality (gap at most 1e-5).", ""]
+    by_problem: dict[str, list[str]] = {}
+    for lab in exact:
+        by_problem.setdefault(problem_of(df, lab), []).append(lab)
+    for problem, labels in by_problem.items():
+        prof = performance_profile(df, "time", labels)
+        if prof.empty:
+            continue
+        png = f"profile_time_{problem}.png"
+        plot_profile(prof, f"{problem}: time to a proven result", out / png)
+        lines += [f"![time profile, {problem}]({png})", "",
+                  f"Time profile of the exact methods of `{problem}` ({', '.join(labels)}): wall time of tasks that "
+                  "proved optimality (gap at most 1e-5). One profile per problem: the optima of different problems "
+                  "differ, so their times to a proof are not compared.", ""]
     prof = performance_profile(df[df["method"] != "bound"], "quality")
     if not prof.empty:
         plot_profile(prof, "plan quality (completion time)", out / "profile_quality.png")
         lines += ["![quality profile](profile_quality.png)", "",
                   "Quality profile: completion time of each method's verified plan against the best on the "
-                  "instance.", ""]
+                  "instance (plans of every problem: a joint or P1 plan may beat every region stage plan).", ""]
 
     planners = df[~df["method"].isin(("bound",))]
     ttt = time_to_target(planners, target)
