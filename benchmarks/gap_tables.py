@@ -1,155 +1,133 @@
-"""Gap tables: how far the paper's heuristics and its lower bound are from the stage-model optimum.
+"""Gap tables: the paper's heuristics and its lower bound against the stage-model optimum, from gaps.toml's rows.
 
-For every instance of a family of small CP instances (generated directly, and
-from small sensor scenarios), with region assignment:
+A report, not a run: the tasks are ``benchmarks/configs/gaps.toml`` run by the
+benchmark runner (``seamless bench benchmarks/configs/gaps.toml --out
+results/bench/gaps``); this module reads that folder's ``results.parquet`` and
+writes ``gaps.md`` and ``gaps.csv``. For every instance, with region
+assignment (the problem ``p2-region``, docs/model.md section 11):
 
-- ``T_low`` (certified, eq. 28), the MILP's certified lower bound, the best
-  verified upper bound after refinement, and the certified gap;
-- PMTP, TTP and CSTP; PMTP's gap to the best upper bound (its gap to the
-  optimum lies between that and its gap to the lower bound); ``T_low``'s gap;
-- with joint assignment (where solved): the joint sandwich, and the price of
-  the region division, ``(region upper - joint lower) / region upper`` at most.
+- ``T_low`` (certified, eq. 28) and the certified interval ``[lower, upper]``
+  of the optimum (``benchmarks.report.gap_table``: the region stage MILP's
+  sandwich, else ``[T_low, best verified region stage plan]``);
+- PMTP, TTP, CSTP and PMTP refined, each with its certified excess over the
+  optimum, ``[(t - upper) / upper, (t - lower) / lower]``;
+- where the joint stage MILP ran: its sandwich, and the price of the region
+  division, which lies in ``[max(0, L_region - U_joint), U_region - L_joint]``
+  relative to ``U_region``.
 
-Rows are appended to ``gaps.csv`` as each instance finishes; a rerun skips
-instances already there (delete the file to start afresh). ``report`` turns the
-CSV into ``gaps.md``.
+Headline means cover every instance, as intervals (``benchmarks.report.excess_means``).
 
-Run: ``python -m benchmarks.gap_tables --out results/gaps``.
+Run: ``python -m benchmarks.gap_tables --results results/bench/gaps --out results/gaps``.
 """
 
 from __future__ import annotations
 
 import argparse
-import time
+import shlex
+import sys
 from pathlib import Path
 
 import pandas as pd
 
-from benchmarks.environment import environment_markdown
-from formulations.solve import solve_stage_milp
-from heuristics.base import PlanningError, run_method
-from seamless.build import build_instance
-from seamless.generate import generate_instance
-from seamless.instance import Instance
-from seamless.scenario import ScenarioParams, generate_scenario
+from benchmarks.report import PROVEN_GAP, excess_means, fmt, gap_table, load_results, md_table
 
-GENERATED = [(k, m, s) for k in (4, 6, 8, 10, 12) for m in (2, 3) for s in (0, 1)]
-SCENARIOS = [(n, s) for n in (60, 120) for s in (0, 1, 2)]  # 3 km x 3 km, beta_0 = -40 dB
+__all__ = ["REGION", "JOINT", "HEURISTICS", "gaps_frame", "write", "main"]
+
+REGION, JOINT = "milp-region", "milp-joint"
+HEURISTICS = ("pmtp", "ttp", "cstp", "pmtp+refine")
 
 
-def family(quick: bool = False) -> list[Instance]:
-    out = [generate_instance(k, m, s) for k, m, s in GENERATED if not quick or k <= 6]
-    for n, s in SCENARIOS[: 2 if quick else None]:
-        sc = generate_scenario(ScenarioParams(area_x=3000.0, area_y=3000.0, num_sns=n), s)
-        out.append(build_instance(sc, name=f"scenario-3km-n{n}-s{s}").instance)
-    return out
+def _cell(lo, hi) -> str:
+    if pd.isna(lo) or pd.isna(hi):
+        return "n/a"
+    a, b = fmt(lo, 2, True), fmt(hi, 2, True)
+    return a if a == b else f"{a[:-2]} to {b}"
 
 
-def time_limit_for(inst: Instance, base: float) -> float:
-    return base if inst.num_cps <= 8 else 2 * base
+def gaps_frame(df: pd.DataFrame) -> pd.DataFrame:
+    """The gap table of a gaps.toml run, with the joint sandwich and the price of the region division."""
+    gt = gap_table(df, REGION).sort_values(["family", "K", "M", "instance"], kind="stable").reset_index(drop=True)
+    if JOINT in gt:
+        jl, ju = gt.get(f"{JOINT}_lower"), gt[JOINT]
+        gt["joint_lower"], gt["joint_upper"] = jl, ju
+        gt["price_low"] = ((gt["lower"] - ju).clip(lower=0.0)) / gt["upper"]
+        gt["price_high"] = (gt["upper"] - jl) / gt["upper"]
+    return gt
 
 
-def run_instance(inst: Instance, base_limit: float, joint_max_k: int) -> dict:
-    row: dict = {"instance": inst.name, "K": inst.num_cps, "M": inst.num_uavs}
-    for name in ("pmtp", "ttp", "cstp"):
-        try:
-            row[name] = run_method(name, inst).times.completion_time
-        except PlanningError as exc:
-            row[name] = None
-            row[f"{name}_error"] = str(exc)
-    tl = time_limit_for(inst, base_limit)
-    t0 = time.perf_counter()
-    reg = solve_stage_milp(inst, time_limit=tl)
-    row.update(
-        time_limit_s=tl, region_wall_s=time.perf_counter() - t0, t_low=reg.t_low,
-        lower=reg.lower_bound, upper=reg.upper_bound, gap=reg.gap, status=reg.status, upper_from=reg.plan_source,
-        lower_dual=reg.runs[0].bound if reg.runs else None, lower_status=reg.runs[0].status if reg.runs else None,
-        upper_status=reg.runs[1].status if len(reg.runs) > 1 else None,
-        not_counted="; ".join(f"{c.source}: {c.note}" for c in reg.candidates if not c.counted),
-    )
-    if inst.num_cps <= joint_max_k:
-        t1 = time.perf_counter()
-        joint = solve_stage_milp(inst, assignment="joint", time_limit=tl)
-        row.update(joint_lower=joint.lower_bound, joint_upper=joint.upper_bound, joint_gap=joint.gap,
-                   joint_status=joint.status, joint_wall_s=time.perf_counter() - t1)
-    return row
+def write(gt: pd.DataFrame, out: Path, command: str, source: Path) -> Path:
+    """``gaps.md`` and ``gaps.csv`` in ``out``."""
+    out.mkdir(parents=True, exist_ok=True)
+    gt.to_csv(out / "gaps.csv", index=False)
+    labels = [h for h in HEURISTICS if h in gt]
+    show = gt.copy()
+    for lab in labels:
+        show[f"{lab}_x"] = [_cell(a, b) for a, b in zip(gt[f"{lab}_vs_upper"], gt[f"{lab}_vs_lower"])]
+    if "price_low" in gt:
+        show["price"] = [_cell(a, b) for a, b in zip(gt["price_low"], gt["price_high"])]
+    L = ["# Gap tables: the paper's heuristics and lower bound against the stage-model optimum", "",
+         f"Command: `{command}`, a report over the runner's rows in `{source}` (made by `seamless bench "
+         f"benchmarks/configs/gaps.toml --out {source}`; its `report.md` has the times). Region assignment "
+         "(`p2-region`) unless said. Certified *for the stage model with at most K stages (motion-only stages "
+         "allowed) and one tree per transition*: `lower` = max(T_low, dual bound of the lower variant, J = 32), "
+         "`upper` = best verified plan (the MILP's plans refined with exact norms, and the heuristics' plans that "
+         "fit); where the MILP did not run, `[T_low, best verified region stage plan]` (`from`). Times in "
+         "seconds.", "",
+         "Excess of a method over the optimum: `[(t - upper) / upper, (t - lower) / lower]`, one number where "
+         "the interval is closed. `T_low below` = (upper - T_low) / upper. Price of the region division: "
+         "`[max(0, lower - joint upper), upper - joint lower] / upper`.", ""]
+    cols = [("instance", "instance", None), ("K", "K", None), ("M", "M", None), ("t_low", "T_low", 1),
+            ("lower", "lower", 1), ("upper", "upper", 1), ("gap", "cert. gap", 3, True),
+            ("interval_from", "from", None), ("ref_status", "MILP status", None)]
+    cols += [c for lab in labels for c in ((lab, lab.upper() if lab in ("pmtp", "ttp", "cstp") else lab, 1),
+                                           (f"{lab}_x", "excess", None))]
+    cols += [("t_low_gap", "T_low below", 2, True)]
+    if "price_low" in gt:
+        cols += [("joint_lower", "joint lower", 1), ("joint_upper", "joint upper", 1), ("price", "price of regions", None)]
+    L += md_table(show, cols) + [""]
+    means = excess_means(gt, labels)
+    n = int((gt["lower"].notna() & gt["upper"].notna()).sum())
+    closed = int((gt["gap"] <= PROVEN_GAP).sum())
+    L += [f"Proven optimal (certified gap at most 1e-5): {closed} of {len(gt)} instances; a certified interval on "
+          f"{n}.", "",
+          "Means and worst cases over **every** instance with an interval (the mean of the exact excesses lies "
+          "between the two ends):", ""]
+    m = means.assign(mean=[_cell(a, b) for a, b in zip(means.mean_low, means.mean_high)],
+                     worst=[_cell(a, b) for a, b in zip(means.worst_low, means.worst_high)])
+    L += md_table(m, [("label", "method", None), ("instances", "instances", None), ("closed", "interval closed", None),
+                      ("mean", "mean excess over the optimum", None), ("worst", "worst", None)]) + [""]
+    if "price_low" in gt:
+        p = gt[gt["price_low"].notna() & gt["price_high"].notna()]
+        L += [f"Price of the region division, over the {len(p)} instances the joint MILP ran on: mean "
+              f"{_cell(p.price_low.mean(), p.price_high.mean())}, largest {_cell(p.price_low.max(), p.price_high.max())}"
+              " (of the region optimum).", ""]
+    from benchmarks.report import _environment_lines
+
+    L += ["## Machine (of the rows)", "", *_environment_lines(load_results(source)), ""]
+    path = out / "gaps.md"
+    path.write_text("\n".join(L))
+    return path
 
 
-def report(df: pd.DataFrame, out: Path, command: str) -> None:
-    def pct(x):
-        return "n/a" if x is None or pd.isna(x) else f"{100 * x:.2f}"
-
-    def num(x):
-        return "n/a" if x is None or pd.isna(x) else f"{x:.1f}"
-
-    lines = [
-        "# Gap tables: the paper's heuristics and lower bound against the stage-model optimum",
-        "",
-        f"Command: `{command}`. Rows in `gaps.csv` (resumable). Region assignment unless said. "
-        "Certified *for the stage model with at most K stages (motion-only stages allowed) and one tree per "
-        "transition*: lower = max(T_low, dual bound of the lower variant, J = 32); upper = best verified plan "
-        "(MILP plans refined with exact norms, and heuristic plans that fit). Times in seconds, gaps in %.",
-        "",
-        "PMTP gap = (PMTP - upper) / upper, a lower estimate of its gap to the optimum (exact when the "
-        "certified gap is 0); PMTP gap to lower = (PMTP - lower) / PMTP, an upper estimate. T_low gap = "
-        "(upper - T_low) / upper. Price of regions = (region upper - joint lower) / region upper, an upper "
-        "estimate of what the region division costs.",
-        "",
-        "| instance | K | M | T_low | lower | upper | cert. gap | status | PMTP | TTP | CSTP | PMTP gap | PMTP gap to lower | T_low gap | joint lower | joint upper | price of regions |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
-    ]
-    for _, r in df.iterrows():
-        pm_gap = (r.pmtp - r.upper) / r.upper if pd.notna(r.pmtp) and pd.notna(r.upper) else None
-        pm_gap_lo = (r.pmtp - r.lower) / r.pmtp if pd.notna(r.pmtp) and pd.notna(r.lower) else None
-        tl_gap = (r.upper - r.t_low) / r.upper if pd.notna(r.upper) and pd.notna(r.t_low) else None
-        jl = r.get("joint_lower")
-        price = (r.upper - jl) / r.upper if jl is not None and pd.notna(jl) and pd.notna(r.upper) else None
-        lines.append(
-            f"| {r.instance} | {r.K} | {r.M} | {num(r.t_low)} | {num(r.lower)} | {num(r.upper)} | {pct(r.gap)} | "
-            f"{r.status} | {num(r.pmtp)} | {num(r.ttp)} | {num(r.cstp)} | {pct(pm_gap)} | {pct(pm_gap_lo)} | "
-            f"{pct(tl_gap)} | {num(jl)} | {num(r.get('joint_upper'))} | {pct(price)} |"
-        )
-    solved = df[df.gap.notna() & (df.gap <= 1e-4)]
-    lines += [
-        "",
-        f"Certified to a gap of at most 0.01 %: {len(solved)} of {len(df)} instances.",
-    ]
-    if len(solved):
-        g = (solved.pmtp - solved.upper) / solved.upper
-        t = (solved.upper - solved.t_low) / solved.upper
-        lines += [
-            f"On those, PMTP is on average {100 * g.mean():.2f} % above the optimum (median {100 * g.median():.2f} %, "
-            f"worst {100 * g.max():.2f} %), and T_low on average {100 * t.mean():.2f} % below it "
-            f"(worst {100 * t.max():.2f} %).",
-        ]
-    lines += ["", "## Machine", "", environment_markdown(), ""]
-    (out / "gaps.md").write_text("\n".join(lines))
-
-
-def main(argv: list[str] | None = None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", type=Path, default=Path("results/gaps"))
-    ap.add_argument("--time-limit", type=float, default=60.0, help="per MILP solve for K <= 8 (doubled above)")
-    ap.add_argument("--joint-max-k", type=int, default=8, help="solve joint mode up to this K")
-    ap.add_argument("--quick", action="store_true")
-    ap.add_argument("--report-only", action="store_true")
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    ap = argparse.ArgumentParser(prog="python -m benchmarks.gap_tables", description=__doc__.splitlines()[0])
+    ap.add_argument("--results", type=Path, default=Path("results/bench/gaps"),
+                    help="results folder of a gaps.toml run (default results/bench/gaps)")
+    ap.add_argument("--out", type=Path, default=Path("results/gaps"), help="output folder (default results/gaps)")
     args = ap.parse_args(argv)
-    args.out.mkdir(parents=True, exist_ok=True)
-    csv = args.out / "gaps.csv"
-    done = set(pd.read_csv(csv).instance) if csv.exists() else set()
-    if not args.report_only:
-        for inst in family(args.quick):
-            if inst.name in done:
-                continue
-            row = run_instance(inst, args.time_limit, args.joint_max_k)
-            pd.DataFrame([row]).to_csv(csv, mode="a", header=not csv.exists(), index=False)
-            print({k: row[k] for k in ("instance", "lower", "upper", "gap", "pmtp")}, flush=True)
-    command = "python -m benchmarks.gap_tables --out " + str(args.out)
-    if args.time_limit != 60.0:
-        command += f" --time-limit {args.time_limit:g}"
-    report(pd.read_csv(csv), args.out, command)
-    print((args.out / "gaps.md").read_text())
+    if not (args.results / "results.parquet").is_file():
+        print(f"{ap.prog}: error: --results = {args.results}: no results.parquet there (run seamless bench "
+              "benchmarks/configs/gaps.toml first)", file=sys.stderr)
+        return 2
+    df = load_results(args.results)
+    if not (df["label"] == REGION).any():
+        print(f"{ap.prog}: error: --results = {args.results}: no {REGION} rows (not a gaps.toml run)", file=sys.stderr)
+        return 2
+    command = " ".join(["python -m benchmarks.gap_tables", *(shlex.quote(a) for a in argv)])
+    print(f"wrote {write(gaps_frame(df), args.out, command, args.results)}")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())
