@@ -10,7 +10,6 @@ every experiment. Everything it states is computed from the runner's rows by
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -135,7 +134,6 @@ def comparison(A: dict[str, Any]) -> list[str]:
                 f"-40 dB; {_f(A.get('cal_cstp_flight'), 0)} s against {_f(A.get('cal_ttp_flight'), 0)} s at the "
                 f"calibrated beta_0). The paper does not say how CSTP times its flights; our reading "
                 f"(heuristics/README.md) does not overlap one UAV's flight with another's collection.")
-    gb = A.get("gap_bins")
     gap_why = ("T_low is the busiest region's exact tour plus its hovers. PMTP keeps that UAV's tour and fits the "
                "others' CPs into its stages; what does not fit (joined stages that grow, inserted stages) adds to "
                "it. At -40 dB the 8 km square splits into regions of "
@@ -280,7 +278,8 @@ def _time_lines(timings: pd.DataFrame) -> list[str]:
     L = ["## Time taken", "",
          "Per experiment: the runner's tasks it needs (a task shared with an earlier experiment is counted there), "
          "the sum of the methods' own wall times, the sum of the tasks' wall times (the method plus building the "
-         "instance, which each worker does once per scenario: the scenario, Algorithm 1 and the regions), and the "
+         "instance, which each worker does once per scenario: the scenario, Algorithm 1 and the regions; the first "
+         "task of each worker also pays for starting its process), and the "
          "median 1-minute load average when they finished, on this 2-core machine shared with other jobs.", ""]
     L += _md_table(timings, [("experiment", "experiment", None), ("scenarios", "scenarios", 0), ("tasks", "tasks", 0),
                              ("computed_now", "run by this invocation", 0), ("method_s", "methods (s)", 0),

@@ -50,7 +50,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import math
 import shlex
 import sys
 import time
@@ -352,8 +351,10 @@ def run(args: argparse.Namespace, *, base: dict[str, Any] | None = None,
     write_json({"name": cfg.name, "description": cfg.description, "config": str(bench / "config.toml"),
                 "command": command, "reference": None, "shift": 10.0, "target": 0.01}, bench / "run.json")
     tasks, todo = plan_run(cfg, ResultStore(bench))
-    print(f"reproduce: {len(jobs)} runs of {len(args.experiments)} experiments, {len(cfg.instances)} scenarios, "
-          f"{len(tasks)} tasks, {len(todo)} to run; rows in {bench / 'rows'}", file=sys.stderr)
+    scenarios = sum(len(f.seeds) for f in cfg.instances)
+    print(f"reproduce: {len(jobs)} runs of {len(args.experiments)} experiments, {scenarios} scenarios in "
+          f"{len(cfg.instances)} families, {len(tasks)} tasks, {len(todo)} to run; rows in {bench / 'rows'}",
+          file=sys.stderr)
     t0 = time.perf_counter()
     summary = run_bench(cfg, bench, workers=args.workers, scheduler=args.scheduler,
                         progress=not args.no_progress)
