@@ -307,8 +307,10 @@ def readme(A: dict[str, Any], run_df: pd.DataFrame, timings: pd.DataFrame, comma
             "a hash of its scenario, seed, method, options and time limit, so a stored row is that task's result).")
     L += ["Command (from the repository root):", "", "```bash", command, "```", "", prov, "",
           "The command maps its options onto a runner config (`bench/config.toml`; the default command's is "
-          "`benchmarks/configs/paper.toml`) and runs it with the benchmark runner into `bench/` (`results.parquet` "
-          "and `results.csv`: one row per task; `bench/rows/`, git-ignored, is the resumable state). Everything here "
+          "`benchmarks/configs/paper.toml`) and runs it with the benchmark runner into `bench/` (`results.parquet`: "
+          "one row per task, every column; `results.csv`: the same without traces; `rows/`: one file per task, the "
+          "resumable state; in `results/reproduction` the last two are git-ignored, `runs.csv` has what the report "
+          "uses). Everything here "
           "is computed from those rows. Everything is seeded (scenario seed = clusterer seed = the row's `seed`), so "
           "reruns give the same numbers, wall times excepted. Files: `runs.csv` (one row per experiment, parameter "
           "value, seed and method, with the task's `key`), `summary_a.csv`, `summary_vs_num_sns.csv`, "
