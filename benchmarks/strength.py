@@ -197,6 +197,11 @@ def main(argv: list[str] | None = None) -> int:
             raise InputError("--workers", args.workers, "at least one worker is needed")
         bench.mkdir(parents=True, exist_ok=True)
         command = " ".join(["python -m benchmarks.strength", *(shlex.quote(a) for a in argv)])
+        if not args.report_only:  # so that seamless bench-report OUT/bench works too
+            from seamless.jsonio import write_json
+
+            write_json({"name": cfg.name, "description": cfg.description, "config": str(CONFIG),
+                        "command": command, "reference": None, "shift": 10.0, "target": 0.01}, bench / "run.json")
         if args.report_only:
             df = load_results(bench)
         else:
