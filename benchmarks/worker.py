@@ -52,13 +52,17 @@ def _environment() -> dict[str, str]:
 
 
 def _commit() -> str:
-    """The git commit of the code that ran (``+dirty`` with uncommitted changes), or ``unknown``."""
+    """The git commit of the code that ran (``+dirty`` with uncommitted changes outside ``results/``), or
+    ``unknown``."""
     here = Path(__file__).resolve().parent
     try:
         head = subprocess.run(["git", "rev-parse", "--short=12", "HEAD"], cwd=here, capture_output=True, text=True,
                               timeout=10).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=here,
-                               capture_output=True, text=True, timeout=10).stdout.strip()
+        # results/ holds outputs, not code: a run that rewrites a committed results folder (its run.json first)
+        # does not make the code that ran dirty
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", ":/",
+                                ":(top,exclude)results"], cwd=here, capture_output=True, text=True,
+                               timeout=10).stdout.strip()
     except (OSError, subprocess.SubprocessError):
         return "unknown"
     return (head + ("+dirty" if dirty else "")) if head else "unknown"
