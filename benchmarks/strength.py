@@ -200,7 +200,8 @@ def main(argv: list[str] | None = None) -> int:
         if not args.report_only:  # so that seamless bench-report OUT/bench works too
             from seamless.jsonio import write_json
 
-            write_json({"name": cfg.name, "description": cfg.description, "config": str(CONFIG),
+            write_json({"name": cfg.name, "description": cfg.description,
+                        "config": str(CONFIG.relative_to(CONFIG.parents[2])),
                         "command": command, "reference": None, "shift": 10.0, "target": 0.01}, bench / "run.json")
         if args.report_only:
             df = load_results(bench)
