@@ -302,11 +302,9 @@ FOLDER_OUTPUTS = ("scenario --out", "bench --out", "reproduce --out")  # these n
 SKIP_OUTPUT = {("reproduce --out", "a-folder"), ("bench --out", "a-folder")}  # a folder is what they want
 
 
-@pytest.mark.parametrize("kind", sorted(UNWRITABLE))
-@pytest.mark.parametrize("command", sorted(OUTPUT_COMMANDS))
+@pytest.mark.parametrize("command, kind", [(c, k) for c in sorted(OUTPUT_COMMANDS) for k in sorted(UNWRITABLE)
+                                           if (c, k) not in SKIP_OUTPUT])
 def test_unwritable_output(command, kind, f, capsys, work):
-    if (command, kind) in SKIP_OUTPUT:
-        pytest.skip("an existing folder is a valid output folder here")
     out = UNWRITABLE[kind](work)
     if command in FOLDER_OUTPUTS and kind == "a-folder":
         (out / "scenario.png").mkdir()  # a folder where scenario's third output goes
