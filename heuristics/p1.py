@@ -1,0 +1,208 @@
+"""P1: a planner for the paper's problem (P1), anytime, every plan verified.
+
+The paper's (P1) lets any UAV serve any CP and lets the UAVs move
+independently; PMTP (Algorithm 2) keeps the region division (eq. 18) and
+synchronised stages. This planner keeps neither:
+
+1. **Start**: PMTP's stage plan (so the result is never worse than PMTP). Its
+   timed plan is the first verified plan.
+2. **Asynchrony**: the stage plan becomes a step plan in which a UAV is held
+   at a CP only while it collects there; positions and times are then
+   re-optimised exactly for the same serving structure and trees (a convex
+   program, :mod:`heuristics.p1_steps`): the UAVs wait only where a range, a
+   separation or a hover binds.
+3. **Search**: an adaptive large neighbourhood search over who collects what,
+   with whom and in which order (:mod:`heuristics.p1_lns`), relays placed by
+   the exact geometry of :mod:`heuristics.geometry`
+   (:mod:`heuristics.p1_place`), every candidate re-optimised as in 2.
+4. **Incumbent**: a candidate better than the best goes through better trees
+   and the verifier (:func:`seamless.verify.verify`); only verified plans are
+   kept, and the best is returned.
+
+With ``assignment="region"`` every CP is served by its region owner, so the
+difference between the two modes is what the free association adds and the
+difference between PMTP and region mode is what asynchrony (and a better
+sequence) buys.
+
+The search stops at ``time_limit`` seconds or after ``iterations`` LNS
+iterations, whichever comes first. The clock decides nothing else: with a
+fixed ``seed`` and ``iterations`` (and a time limit that does not bind) the
+plan is the same on every run.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import replace
+from typing import Any
+
+from heuristics.base import PlanningError, register_method
+from heuristics.p1_lns import Candidate, Evaluator, Search, structure_of
+from heuristics.p1_steps import from_stage_plan
+from seamless.errors import InputError
+from seamless.instance import Instance
+from seamless.plan import Plan
+from seamless.verify import verify
+
+__all__ = ["plan_p1", "ASSIGNMENTS"]
+
+ASSIGNMENTS = ("joint", "region")
+
+
+def _check(assignment: Any, time_limit: Any, iterations: Any, seed: Any) -> None:
+    if assignment not in ASSIGNMENTS:
+        raise InputError("assignment", assignment, f"unknown assignment; known: {', '.join(ASSIGNMENTS)}")
+    if isinstance(time_limit, bool) or not isinstance(time_limit, (int, float)) or not time_limit > 0 \
+            or not math.isfinite(time_limit):
+        raise InputError("time_limit", time_limit, "must be a positive number of seconds")
+    if iterations is not None and (isinstance(iterations, bool) or not isinstance(iterations, int)
+                                   or iterations < 0):
+        raise InputError("iterations", iterations, "must be a non-negative integer (or None: no limit)")
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise InputError("seed", seed, "must be a non-negative integer")
+
+
+def _start(instance: Instance):
+    """PMTP's stage plan (``None`` with the reason if PMTP fails)."""
+    from heuristics.pmtp import plan_pmtp
+
+    try:
+        sp, _ = plan_pmtp(instance)
+    except PlanningError as exc:
+        return None, str(exc)
+    return sp, "pmtp"
+
+
+@register_method("p1")
+def plan_p1(instance: Instance, *, assignment: str = "joint", time_limit: float = 30.0,
+            iterations: int | None = None, seed: int = 0,
+            progress: Callable[..., None] | None = None) -> tuple[Plan, dict[str, Any]]:
+    """Plan for (P1); returns the best verified timed plan and what the search did.
+
+    Parameters
+    ----------
+    instance
+        The CP instance.
+    assignment
+        ``"joint"`` (any UAV serves any CP) or ``"region"`` (eq. 18).
+    time_limit
+        Seconds for the whole run (the start is always completed).
+    iterations
+        LNS iterations at most (``None``: until the time limit).
+    seed
+        Seed of the search's random generator.
+    progress
+        Called as ``progress(incumbent=T, note=...)`` at the first plan and at
+        every improvement.
+
+    Raises
+    ------
+    InputError
+        For a bad option.
+    PlanningError
+        If no start plan can be made.
+    """
+    _check(assignment, time_limit, iterations, seed)
+    t0 = time.perf_counter()
+    deadline = t0 + float(time_limit)
+    stage_plan, note = _start(instance)
+    if stage_plan is None:
+        raise PlanningError(f"p1: no start plan: {note}")
+    first = replace(stage_plan.to_plan(instance), method="p1", assignment=assignment, extra={})
+    rep = verify(instance, first)
+    if not rep.feasible:
+        raise PlanningError(f"p1: PMTP's plan does not pass the verifier ({rep.violations[0].detail})")
+    best_plan, best_T = first, rep.completion_time
+    history = [{"completion_time": best_T, "wall_s": time.perf_counter() - t0, "source": "pmtp"}]
+    info: dict[str, Any] = {
+        "assignment": assignment,
+        "seed": seed,
+        "first_plan": {"completion_time": best_T, "wall_s": history[0]["wall_s"]},
+        "pmtp": best_T,
+    }
+    if progress is not None:
+        progress(incumbent=best_T, note="pmtp")
+    ev = Evaluator(instance, assignment)
+
+    def take(cand: Candidate, source: str) -> Candidate | None:
+        nonlocal best_plan, best_T
+        got = ev.polish(cand)
+        if got is None:
+            return None
+        cand, plan = got
+        T = plan.completion_time
+        if T >= best_T - 1e-6:
+            return None
+        best_plan, best_T = replace(plan, method="p1", assignment=assignment), T
+        history.append({"completion_time": T, "wall_s": time.perf_counter() - t0, "source": source})
+        if progress is not None:
+            progress(incumbent=T, note=source)
+        return cand
+
+    structure = structure_of(st.serve for st in stage_plan.stages)
+    current, start = None, "pmtp"
+
+    def offer(cand: Candidate | None, name: str) -> None:
+        """A start candidate: it starts the search if it is the best so far (and becomes the
+        incumbent if it also passes the verifier)."""
+        nonlocal current, start
+        if cand is not None and (current is None or cand.T < current.T - 1e-6):
+            current, start = take(cand, name) or cand, name
+
+    starts: dict[str, float | None] = {}
+    if structure and time.perf_counter() < deadline:
+        # PMTP's own positions and trees, asynchronous; then its structure decoded afresh
+        offer(ev.solve(structure, _steps_with_stages(instance, stage_plan, structure)), "pmtp+async")
+        if time.perf_counter() < deadline:
+            offer(ev.evaluate(structure), "pmtp+decode")
+    info["async"] = best_T
+    if assignment == "joint" and instance.num_uavs > 1 and instance.num_cps > 1:
+        from heuristics.p1_start import sector_structures
+
+        for name, st in sector_structures(instance):
+            if time.perf_counter() >= deadline:
+                break
+            cand = ev.evaluate(st, retree_below=math.inf)
+            starts[name] = None if cand is None else cand.T
+            offer(cand, name)
+    info["sector_starts"] = starts
+    info["start"] = start
+    its = 0
+    if current is not None:
+        search = Search(instance, assignment, ev, current, seed, lambda c: take(c, "lns"))
+        while (iterations is None or its < iterations) and time.perf_counter() < deadline:
+            search.step()
+            its += 1
+        info["search"] = search.stats | {"weights": {d: float(w) for d, w in zip(_ops(), search.weights)}}
+    info.update(
+        iterations=its,
+        improvements=len(history) - 1,
+        history=history,
+        counters=dict(ev.count.__dict__),
+        completion_time=best_T,
+        wall_s=time.perf_counter() - t0,
+    )
+    return best_plan, info
+
+
+def _ops():
+    from heuristics.p1_lns import OPERATORS
+
+    return OPERATORS
+
+
+def _steps_with_stages(instance: Instance, stage_plan, structure):
+    """PMTP's own positions and trees as a step plan, its steps labelled by the structure's stages."""
+    import numpy as np
+
+    sp = from_stage_plan(instance, stage_plan)
+    labels = []
+    s = -1
+    for st in stage_plan.stages:
+        if st.serve:
+            s += 1
+        n = len({float(instance.hover[k]) for _, k in st.serve if instance.hover[k] > 0}) + 1
+        labels += [max(s, 0)] * n
+    return replace(sp, stage=np.array(labels, dtype=int))
