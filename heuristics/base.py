@@ -109,4 +109,4 @@ def run_method(name: str, instance: Instance, **options: Any) -> MethodResult:
 
 
 def _load_all() -> None:
-    import_present(("heuristics.pmtp", "heuristics.ttp", "heuristics.cstp"))
+    import_present(("heuristics.pmtp", "heuristics.ttp", "heuristics.cstp", "heuristics.p1"))

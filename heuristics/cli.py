@@ -8,7 +8,7 @@ from pathlib import Path
 
 from seamless.cli import EXIT_INFEASIBLE, EXIT_OK, register
 
-METHOD_NAMES = ("pmtp", "ttp", "cstp")
+METHOD_NAMES = ("pmtp", "ttp", "cstp", "p1")
 
 
 def _add_plan(p: argparse.ArgumentParser) -> None:
