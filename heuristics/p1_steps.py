@@ -488,7 +488,9 @@ def _solve_casadi(R: Rows, x0: np.ndarray, lbx: np.ndarray, options: dict,
     rows, lo, hi = [], [], []
     if len(R.sp_a):
         D = P[:, R.sp_a.tolist()] - P[:, R.sp_b.tolist()]
-        dn = delta[R.sp_n.tolist()]
+        pick = ca.DM(ca.Sparsity.triplet(len(R.sp_n), R.L, list(range(len(R.sp_n))), R.sp_n.tolist()),
+                     np.ones(len(R.sp_n)))
+        dn = ca.mtimes(pick, delta)  # delta of each row's step (a column, whatever the sizes)
         rows.append((ca.sum1(D * D).T + R.eps ** 2) / dn - dn)
         lo.append(np.full(len(R.sp_a), -np.inf))
         hi.append(np.zeros(len(R.sp_a)))
