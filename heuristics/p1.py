@@ -25,7 +25,9 @@ difference between PMTP and region mode is what asynchrony (and a better
 sequence) buys.
 
 The search stops at ``time_limit`` seconds or after ``iterations`` LNS
-iterations, whichever comes first. The clock decides nothing else: with a
+iterations, whichever comes first; in region mode also when the best plan is
+within a relative ``OPTIMAL_REL`` of ``T_low`` (eq. 28), a proven lower bound
+on every region plan, P1's included (it is then optimal to that accuracy). The clock decides nothing else: with a
 fixed ``seed`` and ``iterations`` (and a time limit that does not bind) the
 plan is the same on every run.
 """
@@ -49,6 +51,7 @@ from seamless.verify import verify
 __all__ = ["plan_p1", "ASSIGNMENTS"]
 
 ASSIGNMENTS = ("joint", "region")
+OPTIMAL_REL = 1e-6  # region mode stops within this relative distance of T_low (Ipopt's accuracy)
 
 
 def _check(assignment: Any, time_limit: Any, iterations: Any, seed: Any) -> None:
@@ -65,14 +68,14 @@ def _check(assignment: Any, time_limit: Any, iterations: Any, seed: Any) -> None
 
 
 def _start(instance: Instance):
-    """PMTP's stage plan (``None`` with the reason if PMTP fails)."""
+    """PMTP's stage plan and ``T_low`` (eq. 28); ``None`` with the reason if PMTP fails."""
     from heuristics.pmtp import plan_pmtp
 
     try:
-        sp, _ = plan_pmtp(instance)
+        sp, info = plan_pmtp(instance)
     except PlanningError as exc:
-        return None, str(exc)
-    return sp, "pmtp"
+        return None, str(exc), None
+    return sp, "pmtp", float(info["t_low"])
 
 
 @register_method("p1")
@@ -107,7 +110,7 @@ def plan_p1(instance: Instance, *, assignment: str = "joint", time_limit: float 
     _check(assignment, time_limit, iterations, seed)
     t0 = time.perf_counter()
     deadline = t0 + float(time_limit)
-    stage_plan, note = _start(instance)
+    stage_plan, note, t_low = _start(instance)
     if stage_plan is None:
         raise PlanningError(f"p1: no start plan: {note}")
     first = replace(stage_plan.to_plan(instance), method="p1", assignment=assignment, extra={})
@@ -170,13 +173,21 @@ def plan_p1(instance: Instance, *, assignment: str = "joint", time_limit: float 
     info["sector_starts"] = starts
     info["start"] = start
     its = 0
+
+    def optimal() -> bool:
+        """Region mode at T_low (eq. 28, a proven lower bound for every region plan): nothing to gain."""
+        return assignment == "region" and t_low is not None and best_T <= t_low * (1 + OPTIMAL_REL)
+
     if current is not None:
         search = Search(instance, assignment, ev, current, seed, lambda c: take(c, "lns"))
-        while (iterations is None or its < iterations) and time.perf_counter() < deadline:
+        while (iterations is None or its < iterations) and time.perf_counter() < deadline and not optimal():
             search.step()
             its += 1
         info["search"] = search.stats | {"weights": {d: float(w) for d, w in zip(_ops(), search.weights)}}
     info.update(
+        t_low=t_low,
+        stopped="optimal: T_low reached" if optimal() else ("iterations" if iterations is not None and its >= iterations
+                                                           else "time limit"),
         iterations=its,
         improvements=len(history) - 1,
         history=history,

@@ -133,7 +133,11 @@ def test_never_worse_than_pmtp_and_first_plan_is_pmtp():
         assert info["pmtp"] == pytest.approx(t_pmtp)
         assert plan.completion_time <= t_pmtp + 1e-6
         assert info["improvements"] == len(info["history"]) - 1
-        assert info["iterations"] == 5
+        if a == "joint":
+            assert info["iterations"] == 5 and info["stopped"] == "iterations"
+        else:  # region mode stops at T_low, a proven bound on every region plan (792.97 s here)
+            assert info["stopped"] == "optimal: T_low reached" and info["iterations"] <= 5
+            assert plan.completion_time == pytest.approx(info["t_low"], rel=1e-6)
 
 
 def test_same_plan_for_the_same_seed_and_budget():
