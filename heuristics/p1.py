@@ -40,8 +40,10 @@ from collections.abc import Callable
 from dataclasses import replace
 from typing import Any
 
+import numpy as np
+
 from heuristics.base import PlanningError, register_method
-from heuristics.p1_lns import Candidate, Evaluator, Search, structure_of
+from heuristics.p1_lns import OPERATORS, Candidate, Evaluator, Search, structure_of
 from heuristics.p1_steps import from_stage_plan
 from seamless.errors import InputError
 from seamless.instance import Instance
@@ -183,7 +185,7 @@ def plan_p1(instance: Instance, *, assignment: str = "joint", time_limit: float 
         while (iterations is None or its < iterations) and time.perf_counter() < deadline and not optimal():
             search.step()
             its += 1
-        info["search"] = search.stats | {"weights": {d: float(w) for d, w in zip(_ops(), search.weights)}}
+        info["search"] = search.stats | {"weights": {d: float(w) for d, w in zip(OPERATORS, search.weights)}}
     info.update(
         t_low=t_low,
         stopped="optimal: T_low reached" if optimal() else ("iterations" if iterations is not None and its >= iterations
@@ -198,16 +200,9 @@ def plan_p1(instance: Instance, *, assignment: str = "joint", time_limit: float 
     return best_plan, info
 
 
-def _ops():
-    from heuristics.p1_lns import OPERATORS
-
-    return OPERATORS
-
-
 def _steps_with_stages(instance: Instance, stage_plan, structure):
-    """PMTP's own positions and trees as a step plan, its steps labelled by the structure's stages."""
-    import numpy as np
-
+    """PMTP's own positions and trees as a step plan, its steps labelled by the structure's stages
+    (a stage serving nothing, from PMTP's ``d_safe`` repair, joins the stage before it)."""
     sp = from_stage_plan(instance, stage_plan)
     labels = []
     s = -1

@@ -11,12 +11,16 @@ repeats:
    by relatedness (a CP and its nearest neighbours), by stage (all CPs of a
    stage), by route (consecutive CPs of one UAV) or from the busiest UAV (the
    one whose collections and flights between them take longest); or change
-   the order only (move a stage elsewhere, or reverse a run of stages);
+   the order only (move a stage elsewhere, or reverse a run of stages); or
+   exchange two UAVs' roles on a run of stages (*swap*); or decode the same
+   structure afresh so that placement picks new trees (*retree*);
 2. **repair**: put each removed CP back where it costs least by a fast
    estimate (below), as a new stage or *joined* to an existing stage whose
    collectors it then collects with, served by any UAV (``"joint"``) or by its
    region owner (``"region"``);
-3. **evaluate**: decode and re-optimise (one Ipopt solve);
+3. **evaluate**: decode and re-optimise (one Ipopt solve, over the stages the
+   move touched and their neighbours only: the others keep their steps); a
+   candidate within ``RETREE_WITHIN`` of the best also gets better trees;
 4. **accept** by record-to-record travel: a candidate within a threshold of
    the best completion time replaces the current one; the threshold falls
    from ``ACCEPT`` to 0 over each cycle of ``CYCLE`` iterations, and every
@@ -45,7 +49,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np

@@ -9,9 +9,9 @@ keeps:
 
 1. **Where a free UAV would like to be** (:func:`desired`): at a stage whose
    position the search already knows (the incumbent's), there; otherwise on
-   the straight way between its previous and next CP, at the fraction of the
-   stages in between (the idea of PMTP's extra waypoints, eqs. 34-36); a UAV
-   that collects nothing stays near the BS's side of the CPs.
+   the straight way between its previous and next CP, where it would be at
+   the stage's time (the idea of PMTP's extra waypoints, eqs. 34-36); a UAV
+   that collects nothing stays near the BS on the side of the CPs.
 2. **Relays for one stage** (:func:`place_stage`): the BS and the collecting
    UAVs are fixed; the groups of them that are not connected (in range of one
    another) are joined to the BS's group one at a time, the group that needs
@@ -32,6 +32,9 @@ keeps:
    range; otherwise the flight gets a *bridge* knot with stage ``s``'s tree
    before it and stage ``s + 1``'s after, so that each half has a tree for its
    own ends to keep (the re-optimisation places the bridge).
+4. **Windows**: stages given as :class:`Kept` are copied from an earlier plan
+   with their knots and durations fixed, so that the re-optimisation changes
+   only the others (:class:`Decoded` says which).
 """
 
 from __future__ import annotations
