@@ -169,7 +169,7 @@ def plan_p1(instance: Instance, *, assignment: str = "joint", time_limit: float 
         for name, st in sector_structures(instance):
             if time.perf_counter() >= deadline:
                 break
-            cand = ev.evaluate(st, retree_below=math.inf)
+            cand = ev.evaluate(st, retree_below=(current.T if current is not None else math.inf) * 1.15)
             starts[name] = None if cand is None else cand.T
             offer(cand, name)
     info["sector_starts"] = starts

@@ -5,11 +5,11 @@ few UAVs each take one *sector* of the CPs (the BS sits at a corner of the
 area, so the angle about it orders the CPs from one side to the other) while
 the rest relay. :func:`sector_structures` builds such structures:
 
-1. for ``c = 2 .. M`` collectors, cut the CPs sorted by angle about the BS
-   into ``c`` contiguous sectors, the cuts chosen to balance the sectors'
-   estimated work (tour length over ``V_max`` plus hover; tours by nearest
-   neighbour and 2-opt); for ``c = 2`` every cut is tried, for more
-   collectors the cuts are placed at equal shares of the total work;
+1. for ``c = 2 .. min(M, MAX_COLLECTORS)`` collectors, cut the CPs sorted
+   by angle about the BS into ``c`` contiguous sectors, the cuts chosen to
+   balance the sectors' estimated work (tour length over ``V_max`` plus
+   hover; tours by nearest neighbour and 2-opt); for ``c = 2`` every cut is
+   tried, for more collectors the cuts are placed at equal shares of hover;
 2. each collector visits its sector along its tour, starting at the CP
    nearest the BS, in either direction; the ``i``-th CP of every collector
    forms stage ``i`` (the collectors advance in lockstep, and the asynchronous
@@ -28,7 +28,10 @@ import numpy as np
 from heuristics.p1_place import Structure, place_stage, stage_feasible
 from seamless.instance import Instance
 
-__all__ = ["sector_structures", "tour_order"]
+__all__ = ["sector_structures", "tour_order", "MAX_COLLECTORS"]
+
+MAX_COLLECTORS = 2  # sectors for 3 or 4 collectors were tried: at the paper's scale every one was far
+# slower than PMTP (1389-1949 s against 1033 s on k40-s1) and cost up to 6 s of CPU to evaluate
 
 
 def tour_order(xy: np.ndarray) -> list[int]:
@@ -109,7 +112,7 @@ def sector_structures(instance: Instance) -> list[tuple[str, Structure]]:
     xy = instance.cp_xy
     out: list[tuple[str, Structure]] = []
     cache: dict = {}
-    for c in range(2, min(M, K) + 1):
+    for c in range(2, min(M, K, MAX_COLLECTORS) + 1):
         sectors = _sectors(instance, c, cache)
         if len(sectors) < 2:
             continue
