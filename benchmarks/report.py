@@ -510,9 +510,11 @@ def write_report(out: str | Path, df: pd.DataFrame | None = None, *, name: str =
         reached=lambda s: int(s.notna().sum()), tasks="size", median_s="median").reset_index()
     agg = agg.merge(pi.groupby("label", sort=False)["primal_integral_s"].median().reset_index(), on="label")
     lines += [f"## Time to target ({100 * target:g} % of the best plan) and primal integral", "",
-              "From the incumbents each task reported as it ran: heuristics report their plan once, at the end; "
-              "the stage MILP reports the heuristics' plans before its solves and its best plan after each "
-              "variant (HiGHS's own incumbents during the search are not recorded), so its curve is coarse.", ""]
+              "From the verified plans each task reported as it ran: heuristics report their plan once, at the end "
+              "(the P1 planner at every improvement); the stage MILP reports the heuristics' plans before its "
+              "solves and its best verified plan after each variant. A solver's own incumbents are plans of its "
+              "model, verified only once read back: they are in each row's `extra.runs[].trace` (with the dual "
+              "bound over time), which the solver comparison uses.", ""]
     lines += _md(agg, [("label", "method", None, False), ("reached", "reached", None, False),
                        ("tasks", "tasks", None, False), ("median_s", "median time to target (s)", 3, False),
                        ("primal_integral_s", "median primal integral (s)", 3, False)])
@@ -533,6 +535,14 @@ def write_report(out: str | Path, df: pd.DataFrame | None = None, *, name: str =
                 lines.append(f"| {v:g} | " + " | ".join(_fmt(x, 1) for x in r.values) + " |")
             lines.append("")
         sw.to_csv(out / "sweep.csv", index=False)
+
+    if df["label"].astype(str).str.contains("/").any():  # MODEL/SOLVER tasks: the solvers side by side
+        from benchmarks.solver_report import write_solver_report
+
+        write_solver_report(out, df, command=command)
+        lines += ["## MILP solvers side by side", "", "[solvers.md](solvers.md): per solver, models solved, "
+                  "shifted geometric mean, PAR-2, profiles, primal integrals, and every proven optimum against "
+                  "the other solvers' bounds.", ""]
 
     lines += ["## Environment", "", *_environment_lines(df), ""]
     path = out / "report.md"

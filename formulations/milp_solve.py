@@ -21,7 +21,7 @@ import pyomo.environ as pyo
 from pyomo.contrib.solver.common.factory import SolverFactory
 from pyomo.contrib.solver.common.results import TerminationCondition
 
-from formulations.results import MilpRun, count_model
+from formulations.results import MilpRun, count_model, verdict
 from formulations.stage_milp import MilpOptions, StageModel, along, build_stage_milp, range_big_m
 from seamless.errors import InputError
 from seamless.highs import highs_threads
@@ -245,6 +245,7 @@ def solve_milp(instance: Instance, options: MilpOptions, *, time_limit: float | 
         build_s=build_s,
         stage_plan=plan,
         proven_optimal=res.proven_optimal,
+        plan_verdict=verdict(instance, plan),
         num_vars=nv,
         num_binaries=nb,
         num_constraints=nc,

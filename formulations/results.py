@@ -23,7 +23,7 @@ from seamless.method import Outcome
 from seamless.plan import Plan, StagePlan
 from seamless.verify import Report, verify
 
-__all__ = ["OPTIMAL_GAP", "LIMIT_STOPS", "MilpRun", "Candidate", "SolveResult", "BestPlan", "count_model", "heuristic_candidates", "close_sandwich",
+__all__ = ["OPTIMAL_GAP", "LIMIT_STOPS", "MilpRun", "Candidate", "SolveResult", "BestPlan", "count_model", "heuristic_candidates", "close_sandwich", "verdict",
            "refined", "outcome_of"]
 
 OPTIMAL_GAP = 1e-5  # a certified gap this small (solver tolerances) is reported as "optimal"
@@ -55,6 +55,7 @@ class MilpRun:
     root_bound: float | None = None  # the dual bound when the search left the root node (HiGHS reports it)
     overhead_s: float = 0.0  # outside the solver's run: export to the solver and loading the solution back
     trace: tuple[tuple[float, float | None, float | None], ...] = ()  # (t, incumbent, bound), the solver's
+    plan_verdict: str | None = None  # the verifier on the incumbent's plan as read back: "feasible" or what breaks
 
     @property
     def gap(self) -> float | None:
@@ -246,6 +247,14 @@ def close_sandwich(lower: float | None, upper: float | None, notes: list[str], *
     if infeasible:
         return gap, "infeasible"
     return gap, "error" if failed else "no_plan"
+
+
+def verdict(instance: Instance, plan) -> str | None:
+    """``"feasible"``, or the kinds of violation, of a plan read back from a model (``None``: no plan)."""
+    if plan is None:
+        return None
+    report = verify(instance, plan)
+    return "feasible" if report.feasible else "breaks " + ", ".join(sorted({v.kind for v in report.violations}))
 
 
 def count_model(model: pyo.ConcreteModel) -> tuple[int, int, int]:

@@ -29,7 +29,8 @@ from typing import Any, Callable
 import numpy as np
 
 from formulations.mip_solvers import solve_model
-from formulations.results import BestPlan, Candidate, MilpRun, SolveResult, close_sandwich, count_model, outcome_of
+from formulations.results import (BestPlan, Candidate, MilpRun, SolveResult, close_sandwich, count_model, outcome_of,
+                                  verdict)
 from formulations.time_grid import GridPlan, grid_from_stage_plan, hover_steps, retime, separation_breaks, subdivide
 from formulations.time_milp import (MAX_STEPS, TimeMilpOptions, build_time_milp, complete_start, grid_from_model,
                                     separation_along_steps, set_start)
@@ -257,6 +258,7 @@ def solve_time_milp(instance: Instance, options: TimeMilpOptions | None = None, 
         p_grid = grid.to_plan(instance, method=f"time-milp(dt={opts.dt:g})", assignment=assign)
         grid_T = offer(p_grid, "time-milp")
         milp_plan = p_grid if grid_T is not None else None
+        runs[-1] = replace(runs[-1], plan_verdict="feasible" if grid_T is not None else verdict(instance, p_grid))
         if opts.refine:
             d = retime(instance, grid)
             p_re = grid.to_plan(instance, d, method=f"time-milp(dt={opts.dt:g})+retime", assignment=assign)
