@@ -155,9 +155,19 @@ def profile_once(params: ScenarioParams, seed: int, top: int = 12) -> str:
     prof.disable()
     buf = io.StringIO()
     pstats.Stats(prof, stream=buf).sort_stats("cumulative").print_stats(top)
-    lines = [ln for ln in buf.getvalue().splitlines() if ln.strip()]
+    lines = [_relative(ln) for ln in buf.getvalue().splitlines() if ln.strip()]
     start = next(i for i, ln in enumerate(lines) if ln.lstrip().startswith("ncalls"))
     return "\n".join(lines[start:])
+
+
+def _relative(line: str) -> str:
+    """A profile line with this machine's paths cut: the repository's files relative to it, installed
+    packages from their ``site-packages`` folder on."""
+    import re
+
+    root = str(Path(__file__).resolve().parents[1]) + "/"
+    line = line.replace(root, "")
+    return re.sub(r"\S*/site-packages/", "site-packages/", line)
 
 
 def _row(case: str, n_init: int, seed: int, search: str) -> dict:
