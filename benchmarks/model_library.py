@@ -5,7 +5,7 @@ For every instance of the families of a runner config (default
 3 km scenarios with 60 and 120 SNs, seeds 0-2; named as the runner names them),
 it writes
 
-- ``p2-region`` and ``p2-joint``: the stage MILP of P2 (MODEL.md section 8),
+- ``p2-region`` and ``p2-joint``: the stage MILP of P2 (docs/model.md section 8),
   ``lower`` variant (circumscribed J-gons, a relaxation: its dual bound is the
   certified lower bound) and ``upper`` variant (inscribed J-gons, a
   restriction), built exactly as ``formulations.solve.solve_stage_milp`` builds

@@ -1,4 +1,4 @@
-"""Channel model and coverage radii (paper eqs. 1-6, MODEL.md section 2).
+"""Channel model and coverage radii (paper eqs. 1-6, docs/model.md section 2).
 
 All distances are horizontal (m) unless stated; every UAV flies at altitude
 ``H = params.altitude``. SNRs are linear (not dB).

@@ -49,7 +49,7 @@ def _dump(obj: Any) -> None:
 # -- scenario ---------------------------------------------------------------
 def _add_scenario(p: argparse.ArgumentParser) -> None:
     p.add_argument("--config", type=Path,
-                   help='JSON file of scenario parameters (MODEL.md section 1), optionally with its SNs ("sns") '
+                   help='JSON file of scenario parameters (docs/model.md section 1), optionally with its SNs ("sns") '
                         'and a "seed"; an unknown field is an error')
     p.add_argument("--seed", type=int,
                    help="seed of SN placement and clustering (default: the config's \"seed\", else 0; "

@@ -1,4 +1,4 @@
-"""SN clustering and CP placement (paper Algorithm 1, MODEL.md section 3).
+"""SN clustering and CP placement (paper Algorithm 1, docs/model.md section 3).
 
 Start at ``K = ceil(N / N_th)``; cluster the SNs; if some SN lies farther
 than ``r_G2U`` from its cluster's centroid or some cluster holds more than

@@ -34,7 +34,7 @@ class InputError(ValueError):
 
 
 class UnreadableInput(InputError):
-    """A file that is not of the expected form (MODEL.md section 5).
+    """A file that is not of the expected form (docs/model.md section 5).
 
     A plan that names a CP or UAV the instance does not have, or that is not
     a plan at all, is unreadable; the verifier exits with status 2 on it

@@ -1,4 +1,4 @@
-"""The CP instance: the input of every planner and formulation (MODEL.md section 4).
+"""The CP instance: the input of every planner and formulation (docs/model.md section 4).
 
 An instance holds the collection points (CPs) with their hover times and
 region owners, the BS, the number of UAVs, the two backhaul ranges, the speed
@@ -53,7 +53,7 @@ class CP:
 
 @dataclass(frozen=True)
 class Instance:
-    """A CP instance (MODEL.md section 4).
+    """A CP instance (docs/model.md section 4).
 
     Attributes
     ----------
@@ -148,7 +148,7 @@ class Instance:
 
     # -- JSON ---------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
-        """The JSON form of MODEL.md section 4."""
+        """The JSON form of docs/model.md section 4."""
         out: dict[str, Any] = dict(self.extra)
         out.update(
             name=self.name,
@@ -196,7 +196,7 @@ def instance_from_dict(data: Any, where: str = "the instance") -> Instance:
     data = mapping(data, "instance")
     kind = kind_of(data)
     if "cps" not in data and kind is not None:
-        raise InputError("instance", where, f"looks like {kind}, not a CP instance (MODEL.md section 4)")
+        raise InputError("instance", where, f"looks like {kind}, not a CP instance (docs/model.md section 4)")
     for key in ("bs", "num_uavs", "r_u2u", "r_u2b", "v_max", "d_safe", "cps"):
         if key not in data:
             raise InputError(key, None, f"required field is missing in {where}")

@@ -1,6 +1,6 @@
 """Tolerances of the verifier and the largest inputs the project accepts, with why.
 
-The tolerances are MODEL.md section 5's: 1e-3 m on every distance (a link at
+The tolerances are docs/model.md section 5's: 1e-3 m on every distance (a link at
 exactly its range is in range) and 1e-6 s on every time. Everything else here
 bounds an input far beyond any size the project supports, so that a file or a
 flag out of all proportion is refused when it is read, with the limit in the

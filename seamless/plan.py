@@ -1,4 +1,4 @@
-"""Plans, the output of every method (MODEL.md sections 5 and 6).
+"""Plans, the output of every method (docs/model.md sections 5 and 6).
 
 A :class:`Plan` gives every UAV a closed, piecewise-linear, timed trajectory
 and lists the collection intervals. A :class:`StagePlan` is the paper's
@@ -98,7 +98,7 @@ class Collection:
 
 @dataclass(frozen=True)
 class Plan:
-    """A timed plan (MODEL.md section 5).
+    """A timed plan (docs/model.md section 5).
 
     Attributes
     ----------
@@ -124,7 +124,7 @@ class Plan:
     extra: Mapping[str, Any] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
-        """The JSON form of MODEL.md section 5."""
+        """The JSON form of docs/model.md section 5."""
         out: dict[str, Any] = dict(self.extra)
         out.update(
             method=self.method,
@@ -140,7 +140,7 @@ class Plan:
 
 @dataclass(frozen=True)
 class Stage:
-    """One stage of a stage plan (MODEL.md section 6).
+    """One stage of a stage plan (docs/model.md section 6).
 
     Attributes
     ----------
@@ -167,7 +167,7 @@ class Stage:
 
 @dataclass(frozen=True)
 class StagePlan:
-    """A synchronised stage plan, the paper's P2 (MODEL.md section 6).
+    """A synchronised stage plan, the paper's P2 (docs/model.md section 6).
 
     Stage ``s`` lasts ``tau_s = max hover of its served CPs`` (0 for a
     motion-only stage); every served pair starts collecting with the stage.
@@ -237,7 +237,7 @@ class StagePlan:
         )
 
     def to_dict(self) -> dict[str, Any]:
-        """The JSON form of MODEL.md section 6."""
+        """The JSON form of docs/model.md section 6."""
         out: dict[str, Any] = dict(self.extra)
         out.update(
             method=self.method,
@@ -342,7 +342,7 @@ def _pairs(value: Any, field: str, what: str) -> list[tuple[int, int]]:
 def _not_a_plan(data: Mapping[str, Any], where: str) -> None:
     kind = kind_of(data)
     if "uavs" not in data and "stages" not in data and kind is not None:
-        raise UnreadableInput("plan", where, f"looks like {kind}, not a plan (MODEL.md sections 5 and 6)")
+        raise UnreadableInput("plan", where, f"looks like {kind}, not a plan (docs/model.md sections 5 and 6)")
 
 
 def plan_from_dict(data: Any, instance: Instance, where: str = "the plan") -> Plan:
@@ -455,7 +455,7 @@ def save_plan(plan: Plan | StagePlan, path: str | Path, flag: str | None = None)
 def tree_paths(edges, num_uavs: int) -> list[list[tuple[int, int]]] | None:
     """Every UAV's path to the BS in a backhaul tree, or ``None`` if the tree does not span.
 
-    Nodes are the BS (``0``) and the UAVs ``1..M`` (MODEL.md section 6); ``edges``
+    Nodes are the BS (``0``) and the UAVs ``1..M`` (docs/model.md section 6); ``edges``
     are unordered pairs. ``out[o]`` lists the edges ``(parent, child)`` from UAV
     ``o + 1`` up to the BS, so a flow from the BS to every UAV runs along them.
     """

@@ -1,11 +1,11 @@
-"""Region division around the base station (paper eqs. 17-18, MODEL.md section 3).
+"""Region division around the base station (paper eqs. 17-18, docs/model.md section 3).
 
 Region 0 (the paper's region 1) is the disk ``||x - q0|| <= r_u2b``; region
 ``m >= 1`` is the ring ``r_u2b + (m-1) r_u2u < ||x - q0|| <= r_u2b + m r_u2u``.
 UAV ``m`` serves the CPs of region ``m``; indices are 0-based as in files.
 
 Every boundary is taken with the verifier's distance tolerance ``DIST_TOL``
-(1e-3 m, MODEL.md section 5): a point at most ``DIST_TOL`` beyond a ring's
+(1e-3 m, docs/model.md section 5): a point at most ``DIST_TOL`` beyond a ring's
 outer radius still belongs to that ring, as a link at most ``DIST_TOL``
 beyond its range is still in range. Without it a CP exactly at the outer
 reach of ``M`` rings can land in ring ``M`` by rounding (``(R - r_u2b) /

@@ -1,4 +1,4 @@
-"""Scenario parameters and sensor-level scenarios (MODEL.md section 1).
+"""Scenario parameters and sensor-level scenarios (docs/model.md section 1).
 
 A *scenario* is the sensor-level input: the region, the sensor nodes (SNs)
 with their positions and data sizes, and the channel and UAV parameters of
@@ -106,7 +106,7 @@ class ScenarioParams:
         (dB). Paper: 20, 19.5, 13.
     beta_0_db
         Channel gain ``beta_0`` at the 1 m reference distance (dB). Not given
-        in the paper; -40 dB is this project's stated assumption (MODEL.md
+        in the paper; -40 dB is this project's stated assumption (docs/model.md
         section 1).
     bs
         Horizontal BS position ``q_0`` (m). Paper: the lower-left corner.

@@ -1,4 +1,4 @@
-"""The verifier: the one judge of every plan in the project (MODEL.md section 5).
+"""The verifier: the one judge of every plan in the project (docs/model.md section 5).
 
 A plan is feasible when, with tolerances of ``DIST_TOL`` on every distance and
 ``TIME_TOL`` on every time,
@@ -154,7 +154,7 @@ class Report:
 
 # ---------------------------------------------------------------------------
 def verify(instance: Instance, plan: Plan | StagePlan) -> Report:
-    """Judge ``plan`` on ``instance`` against MODEL.md section 5.
+    """Judge ``plan`` on ``instance`` against docs/model.md section 5.
 
     A stage plan is converted to its timed plan first; its declared trees are
     checked as well, and a tree that is not a spanning tree in range at both

@@ -1,4 +1,4 @@
-"""Tests of the channel model and the radii (MODEL.md section 2)."""
+"""Tests of the channel model and the radii (docs/model.md section 2)."""
 
 import math
 

@@ -11,7 +11,7 @@ from seamless.cli import main
 from tests.test_plan import MODEL_PLAN
 
 SMALL = {"area_x": 3000.0, "area_y": 3000.0, "num_sns": 120}
-MODEL_INSTANCE = {  # MODEL.md section 4's example
+MODEL_INSTANCE = {  # docs/model.md section 4's example instance
     "bs": [0.0, 0.0], "num_uavs": 2, "r_u2u": 3350.0, "r_u2b": 3425.0, "v_max": 30.0,
     "d_safe": 30.0, "cps": [{"xy": [1200.0, 800.0], "hover": 23.5, "uav": 0}],
 }

@@ -1,4 +1,4 @@
-"""Tests of SN clustering, Algorithm 1 (MODEL.md section 3), and of the K search."""
+"""Tests of SN clustering, Algorithm 1 (docs/model.md section 3), and of the K search."""
 
 import dataclasses
 import math

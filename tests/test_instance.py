@@ -1,4 +1,4 @@
-"""CP instances: JSON form and validation (MODEL.md section 4)."""
+"""CP instances: JSON form and validation (docs/model.md section 4)."""
 
 from __future__ import annotations
 

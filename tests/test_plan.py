@@ -1,4 +1,4 @@
-"""Plans and stage plans: JSON form, reading, conversion (MODEL.md sections 5-6)."""
+"""Plans and stage plans: JSON form, reading, conversion (docs/model.md sections 5-6)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Tests of scenario parameters, generation and files (MODEL.md section 1)."""
+"""Tests of scenario parameters, generation and files (docs/model.md section 1)."""
 
 import dataclasses
 import json

@@ -1,4 +1,4 @@
-"""Tests of the verifier (MODEL.md section 5)."""
+"""Tests of the verifier (docs/model.md section 5)."""
 
 from __future__ import annotations
 
@@ -46,7 +46,7 @@ def kinds(report) -> set[str]:
     return {v.kind for v in report.violations}
 
 
-# -- the relay swap of MODEL.md section 5 --------------------------------------
+# -- the relay swap of docs/model.md section 5 --------------------------------------
 def relay_swap_plan() -> Plan:
     # A hovers at (900, 0), B at (1800, 0); both fly in step, A to (0, 1800)
     # and B to (0, 900), then back. Each end is a chain BS-A-B or BS-B-A.
