@@ -51,11 +51,12 @@ from heuristics.p1_steps import StepPlan, _mst, _weights
 from seamless.instance import Instance
 
 __all__ = ["Structure", "Kept", "Decoded", "place_stage", "desired", "estimate_times", "decode", "relays_needed",
-           "stage_feasible"]
+           "stage_feasible", "arrivals", "stage_rows", "solved_arrivals"]
 
 Structure = tuple[tuple[tuple[int, int], ...], ...]  # stages of sorted (uav, cp) pairs
 SEP = 1.0  # m beyond d_safe kept by placement
 SLACK = 0.5  # m inside every range kept by placement
+STAGGER = True  # collectors of a stage join in the order of their estimated arrival (stage_rows)
 
 
 def relays_needed(instance: Instance, d: float, from_bs: bool) -> int:
@@ -315,6 +316,102 @@ def desired(instance: Instance, structure: Structure, known: Sequence[np.ndarray
     return out
 
 
+def arrivals(instance: Instance, structure: Structure, times: tuple[np.ndarray, float] | None = None
+             ) -> list[dict[int, float]]:
+    """Per stage, each collector's estimated arrival at its CP, relative to the stage's start (s).
+
+    From the stage start times (``times``, default :func:`estimate_times`):
+    the collector left its previous CP after its hover there and flew
+    straight at ``V_max``; one that collects nothing else arrives at 0.
+    """
+    if times is None:
+        times = estimate_times(instance, structure)
+    start, T = times
+    xy = instance.cp_xy
+    S = len(structure)
+    own: dict[int, list[tuple[int, int]]] = {}
+    for s, st in enumerate(structure):
+        for m, k in st:
+            own.setdefault(m, []).append((s, k))
+    out: list[dict[int, float]] = [dict() for _ in range(S)]
+    for m, visits in own.items():
+        for i, (s, k) in enumerate(visits):
+            ps, pk = visits[i - 1]
+            if len(visits) == 1:
+                out[s][m] = 0.0
+                continue
+            gap = (start[s] - start[ps]) % T if T > 0 else 0.0
+            fly = float(np.hypot(*(xy[k] - xy[pk]))) / instance.v_max
+            out[s][m] = float(instance.hover[pk]) + fly - gap
+    return out
+
+
+def solved_arrivals(instance: Instance, steps: StepPlan, durations: np.ndarray, structure: Structure
+                    ) -> list[dict[int, float]]:
+    """Per stage, when each collector could have been at its CP in a solved step plan, relative to
+    the stage's first collection step (s; negative: it flew slower than it had to, or waited): the
+    time it spent since its previous collection ended, less the time its path took at ``V_max``."""
+    L = steps.num_steps
+    out: list[dict[int, float]] = [dict() for _ in structure]
+    own = steps.stage
+    for s, st in enumerate(structure):
+        idx = np.flatnonzero(own == s)
+        if not len(idx):
+            continue
+        n0 = int(idx[0])
+        for m, _ in st:
+            spent = path = 0.0
+            t = n0
+            for _ in range(L - 1):
+                prev = (t - 1) % L
+                if steps.collect[prev, m] >= 0:
+                    break
+                spent += float(durations[prev])
+                path += float(np.hypot(*(steps.q[t, m] - steps.q[prev, m])))
+                t = prev
+            out[s][m] = path / instance.v_max - spent
+    return out
+
+
+def stage_rows(instance: Instance, stage: tuple[tuple[int, int], ...], arrive: Mapping[int, float] | None
+               ) -> list[np.ndarray]:
+    """The collection steps of one stage: per step, the CP each UAV collects (-1: free).
+
+    The collectors *join* one at a time in the order of their arrival
+    (``arrive``, earliest first; ties and ``None``: by UAV), each starting
+    to collect in the step in which it joins, and are *released* in the
+    order of their hovers, shortest first, once all have joined. Durations
+    are the re-optimisation's to choose and a joining step may shrink to
+    nothing, so the steps contain those of a stage whose collectors all start
+    together (``arrive=None``): the program is a relaxation of that one, and
+    a collector that arrives early starts without waiting for the others.
+    Collectors with no hover collect in no step.
+    """
+    M = instance.num_uavs
+    hov = instance.hover
+    served = [(m, k) for m, k in stage if hov[k] > 0]
+    if not served:
+        return []
+    if arrive is None:
+        joined = served
+        rows = []
+    else:
+        joined = sorted(served, key=lambda mk: (round(float(arrive.get(mk[0], 0.0)), 6), mk[0]))
+        rows = []
+        for i in range(1, len(joined)):
+            row = np.full(M, -1, dtype=int)
+            for m, k in joined[:i]:
+                row[m] = k
+            rows.append(row)
+    for h in sorted({float(hov[k]) for _, k in served}):
+        row = np.full(M, -1, dtype=int)
+        for m, k in served:
+            if hov[k] >= h:
+                row[m] = k
+        rows.append(row)
+    return rows
+
+
 @dataclass(frozen=True)
 class Kept:
     """A stage's steps in an earlier plan, kept verbatim by :func:`decode` (its knots fixed)."""
@@ -336,8 +433,8 @@ class Decoded:
 
 
 def decode(instance: Instance, structure: Structure, known: Sequence[tuple[np.ndarray, tuple] | None] | None = None,
-           times: tuple[np.ndarray, float] | None = None, keep: Sequence[Kept | None] | None = None
-           ) -> Decoded | None:
+           times: tuple[np.ndarray, float] | None = None, keep: Sequence[Kept | None] | None = None,
+           stagger: bool | Sequence[Mapping[int, float]] | None = None) -> Decoded | None:
     """The step plan of a stage structure (module docstring), or ``None`` if a stage cannot be placed.
 
     ``known[s]``, where given, is ``(positions, tree)`` of stage ``s`` from an
@@ -353,6 +450,12 @@ def decode(instance: Instance, structure: Structure, known: Sequence[tuple[np.nd
     xy = instance.cp_xy
     hov = instance.hover
     keep = list(keep) if keep is not None else [None] * S
+    if stagger is None:
+        stagger = STAGGER
+    if stagger is True:
+        arrive = arrivals(instance, structure, times)
+    else:
+        arrive = list(stagger) if stagger else None
     want = desired(instance, structure, None if known is None else [None if k is None else k[0] for k in known],
                    times)
     pos, trees = [], []
@@ -392,12 +495,7 @@ def decode(instance: Instance, structure: Structure, known: Sequence[tuple[np.nd
             fdur += list(kp.durations[:-1])
             fdur.append(kp.durations[-1] if keep[(s + 1) % S] is not None else np.nan)
             continue
-        served = [(m, k) for m, k in st if hov[k] > 0]
-        for h in sorted({float(hov[k]) for _, k in served}):
-            row = np.full(M, -1, dtype=int)
-            for m, k in served:
-                if hov[k] >= h:
-                    row[m] = k
+        for row in stage_rows(instance, st, arrive[s] if stagger else None):
             knots.append(pos[s])
             rows.append(row)
             step_trees.append(trees[s])

@@ -78,6 +78,7 @@ __all__ = [
     "tree_slack",
     "reoptimise",
     "separation_rows",
+    "join_steps",
 ]
 
 SPEED_EPS = 1e-4  # m, smoothing of the speed rows
@@ -85,6 +86,7 @@ RANGE_MARGIN = 1e-3  # m inside every range in the program (the verifier allows 
 SEP_MARGIN = 0.05  # m beyond d_safe in the separation rows
 SEP_WATCH = 300.0  # m: pairs within d_safe + this on a step in the input get a separation row
 TOL = 1e-9  # Ipopt's tolerance in scaled units
+STEP_MIN = 0.05  # s: least duration of a step in the program (retime may shorten it again)
 
 
 @dataclass(frozen=True)
@@ -518,6 +520,18 @@ def _solve_casadi(R: Rows, x0: np.ndarray, lbx: np.ndarray, options: dict,
         int(st.get("iter_count", -1))
 
 
+def join_steps(collect: np.ndarray) -> np.ndarray:
+    """``(L,)``: the steps in which some UAV collects and after which every one of them goes on
+    collecting the same CP while another starts (a collector *joining*, :func:`heuristics.p1_place.stage_rows`)."""
+    L = collect.shape[0]
+    out = np.zeros(L, bool)
+    for n in range(L):
+        a, b = collect[n], collect[(n + 1) % L]
+        on = a >= 0
+        out[n] = bool(on.any()) and bool(np.all(b[on] == a[on])) and bool(((b >= 0) & ~on).any())
+    return out
+
+
 def reoptimise(instance: Instance, sp: StepPlan, *, sep: list[tuple[int, int, int, np.ndarray]] | None = None,
                max_iter: int = 3000, fixed: np.ndarray | None = None,
                fixed_durations: np.ndarray | None = None) -> Reoptimised:
@@ -544,7 +558,8 @@ def reoptimise(instance: Instance, sp: StepPlan, *, sep: list[tuple[int, int, in
         x0[2 * i:2 * i + 2] = (sp.q[t, m] - bs) / S
     x0[R.nv:] = np.maximum(retime(instance, sp) * instance.v_max / S, 10 * R.eps)
     lbx = np.full(R.nv + L, -np.inf)
-    lbx[R.nv:] = 0.0
+    lbx[R.nv:] = STEP_MIN * instance.v_max / S  # no step shrinks to nothing in the program (module docstring)
+    x0[R.nv:] = np.maximum(x0[R.nv:], lbx[R.nv:])
     ubx = np.full(R.nv + L, np.inf)
     if fixed_durations is not None:
         hold = ~np.isnan(fixed_durations)
