@@ -13,8 +13,8 @@ from hypothesis import strategies as st
 
 from heuristics.base import run_method
 from heuristics.p1 import P1Options, plan_p1
-from heuristics.p1_place import decode, place_stage, relays_needed
-from heuristics.p1_steps import from_stage_plan, reoptimise, retime, to_plan
+from heuristics.p1_place import decode, place_stage, relays_needed, stage_rows
+from heuristics.p1_steps import from_stage_plan, join_steps, reoptimise, retime, to_plan
 from heuristics.pmtp import plan_pmtp
 from seamless.errors import InputError
 from seamless.method import Progress, get_method
@@ -208,6 +208,33 @@ def test_decode_and_a_window_solve():
     assert dec is not None and not dec.fixed.any() and np.isnan(dec.fixed_durations).all()
     full = reoptimise(inst, dec.steps)
     assert full.steps is not None
+
+
+def test_collectors_join_in_arrival_order_and_leave_by_hover():
+    # three collectors; UAV 2 arrives first, then 0, then 1; hovers 10, 30, 20 s
+    inst = hand([((500.0, 0.0), 10.0, 0), ((0.0, 500.0), 30.0, 0), ((400.0, 400.0), 20.0, 0)], 3)
+    stage = ((0, 0), (1, 1), (2, 2))
+    together = stage_rows(inst, stage, None)  # all start together: released by hover, shortest first
+    assert [r.tolist() for r in together] == [[0, 1, 2], [-1, 1, 2], [-1, 1, -1]]
+    rows = stage_rows(inst, stage, {0: 3.0, 1: 8.0, 2: -4.0})
+    assert [r.tolist() for r in rows] == [[-1, -1, 2], [0, -1, 2], [0, 1, 2], [-1, 1, 2], [-1, 1, -1]]
+    # the common start is contained: the joining steps may shrink to nothing
+    assert [r.tolist() for r in rows[-len(together):]] == [r.tolist() for r in together]
+    assert join_steps(np.array(rows)).tolist() == [True, True, False, False, False]
+    assert stage_rows(inst, ((0, 0),), {0: 5.0})[0].tolist() == [0, -1, -1]
+
+
+def test_a_staggered_decode_is_never_slower_than_a_common_start():
+    inst = generate_instance(8, 3, 0)
+    sp, _ = plan_pmtp(inst)
+    structure = tuple(tuple(sorted(s.serve)) for s in sp.stages if s.serve)
+    both = []
+    for stagger in (False, True):
+        res = reoptimise(inst, decode(inst, structure, stagger=stagger).steps)
+        assert res.steps is not None
+        assert verify(inst, to_plan(inst, res.steps, res.durations)).feasible
+        both.append(res.durations.sum())
+    assert both[1] <= both[0] + 1e-3
 
 
 def test_relays_by_the_exact_geometry():
