@@ -38,6 +38,7 @@ import time
 import numpy as np
 
 from formulations.bounds.common import Part, hovers, new_highs
+from seamless.highs import highs_threads
 from seamless.instance import Instance
 
 __all__ = ["collection_lp_bound", "collection_lp", "hover_conflict_part"]
@@ -66,6 +67,7 @@ def collection_lp(instance: Instance, assignment: str, *, groups: list[tuple[int
     starts = np.cumsum([0] + [len(m) for m in members[:-1]]).astype(np.int32)
     idx = np.concatenate([np.array(m, dtype=np.int32) for m in members]) if n else np.zeros(0, np.int32)
     hs.addRows(K, h, np.full(K, np.inf), idx.size, starts, idx, np.ones(idx.size))
+    highs_threads(threads)
     hs.run()
     optimal = hs.getModelStatus() == highspy.HighsModelStatus.kOptimal
     pi = np.maximum(np.asarray(hs.getSolution().row_dual, float), 0.0) if optimal else np.zeros(K)

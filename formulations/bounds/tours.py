@@ -51,6 +51,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from formulations.bounds.common import Deadline, Rows, new_highs
+from seamless.highs import highs_threads
 from heuristics.tsp import solve_tsp
 
 __all__ = ["Aggregate", "ToursResult", "solve_tours"]
@@ -389,6 +390,7 @@ def solve_tours(D: np.ndarray, hover: np.ndarray, num_uavs: int, *, fixed: list[
                 sol.col_value = list(mdl.point(best[0], best[1], upper, best[2]))
                 sol.value_valid = True
                 h.setSolution(sol)
+        highs_threads(threads)  # an exact TSP solve in between may have restarted HiGHS's scheduler
         h.run()
         return True
 
@@ -409,6 +411,8 @@ def solve_tours(D: np.ndarray, hover: np.ndarray, num_uavs: int, *, fixed: list[
             fixed_cols = _fix_by_reduced_cost(mdl, np.asarray(sol.col_value), np.asarray(sol.col_dual), z, upper)
             break
         cuts += rows.flush(h)
+    if rounds == 0:
+        notes.append(f"root LP not solved: {h.modelStatusToString(h.getModelStatus())}")
     notes.append(f"root LP bound {bound:.3f} after {rounds} rounds and {cuts} cuts ({dl.elapsed():.1f} s); "
                  f"{fixed_cols} columns fixed at 0 by reduced cost against {upper:.3f}")
     status, proven = "lp", False

@@ -88,6 +88,20 @@ def test_occupancy_equals_brute_force(K, M, seed):
         assert res.bound == pytest.approx(brute_force(inst, True, with_hover), rel=1e-6, abs=1e-6)
 
 
+def test_region_tours_are_t_low_even_with_an_ilp_tour():
+    # with every CP fixed to its owner and no occupancy rows the tour model is eq. (28) itself; one region holds
+    # 14 CPs, so its exact tour comes from the TSP ILP (a HiGHS solve with its own thread count) between the
+    # model's own solves, which must not break them
+    from heuristics.bound import lower_bound
+
+    inst = generate_instance(16, 2, 3, fill=0.45)
+    assert max(len(inst.cps_of(m)) for m in range(2)) >= 13
+    res = tour_model(inst, assignment="region", occupancy=False, with_hover=True, time_limit=TL, threads=1)
+    assert res.optimal and res.status == "Optimal"
+    # equal up to the tolerances the tour model takes off (2e-3 m per edge, 1e-6 s per hover)
+    assert res.bound == pytest.approx(lower_bound(inst).t_low, rel=1e-6, abs=(2e-3 / inst.v_max + 2e-6) * inst.num_cps)
+
+
 def test_occupancy_binds_where_the_rings_are_crowded():
     # two UAVs, four CPs 3.5 km out (beyond r_u2b = 2 km): at most one UAV may be beyond R_1 at a time, so the
     # far hovers and flights add up on one clock; without the backhaul two UAVs would split them
