@@ -41,6 +41,12 @@ LP optimum and every MILP dual bound is a valid lower bound on the full model's
 optimum; the best is kept. It is proven optimal when the MILP's solution has no
 subtour and HiGHS proves it optimal (zero gap), or when a feasible point of the
 full model (exact tours of some solution's groups) meets the bound.
+
+A feasible point (angular sectors about the BS, improved by single-CP moves, with
+exact tours) gives a MIP start and an upper value ``U``; after the root cut
+rounds every column whose reduced cost lifts the LP above ``U`` is fixed at 0 (a
+solution using it costs more than a point already known), and the bound is
+capped at ``U``. Neither ever raises the bound above the model's optimum.
 """
 
 from __future__ import annotations
