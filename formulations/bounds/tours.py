@@ -3,8 +3,8 @@ r"""Min-max closed tours over an assignment of the CPs to the UAVs: the MILP beh
 Sets: CPs (*items*) :math:`t`, edges :math:`e = \{s, t\}` of the complete graph on
 them, UAVs :math:`m`. Variables: :math:`y_{tm} \in \{0,1\}` (UAV *m* collects CP
 *t*), :math:`x_{em} \in \{0,1,2\}` (edge *e* on *m*'s tour; 2 only for a tour of
-two CPs), :math:`z_{tm} \in \{0,1\}` (*t* is *m*'s only CP: an empty tour) and
-:math:`T`.
+two CPs), :math:`z_{tm} \in \{0,1\}` (*t* is *m*'s only CP: an empty tour), :math:`p_m \in \{0,1\}` (*m*'s tour has
+exactly two CPs, the one case that flies an edge twice) and :math:`T`.
 
 .. math::
 
@@ -12,6 +12,9 @@ two CPs), :math:`z_{tm} \in \{0,1\}` (*t* is *m*'s only CP: an empty tour) and
 
     x_m(\delta(t)) = 2 (y_{tm} - z_{tm}),\ z_{tm} \le y_{tm},\ \sum_t z_{tm} \le 1,\
     \sum_t y_{tm} + (n - 1) \sum_t z_{tm} \le n                      \qquad \text{(a closed tour per UAV)}
+
+    x_{em} \le 1 + p_m,\ x_{em} \le y_{sm} + p_m\ (s \in e),\ 2 p_m \le \sum_t y_{tm} \le 2 + (n - 2)(1 - p_m)
+                                                                  \qquad \text{(an edge joins two of the tour's CPs)}
 
     x_m(\delta(S)) \ge 2 (y_{sm} + y_{tm} - 1) \quad s \in S \not\ni t \qquad \text{(no subtour; added as cuts)}
 
@@ -106,13 +109,14 @@ class _Model:
         self.eid = np.full((n, n), -1, dtype=np.int64)
         self.eid[I, J] = self.eid[J, I] = np.arange(E)
         self.cy, self.cz, self.cx = 1, 1 + n * M, 1 + 2 * n * M
-        self.ncol = 1 + 2 * n * M + E * M
+        self.cp = 1 + 2 * n * M + E * M  # p_m: UAV m's tour has exactly two CPs
+        self.ncol = self.cp + M
         h = self.h = new_highs(threads)
         cost = np.zeros(self.ncol)
         cost[0] = 1.0
         lo, hi = np.zeros(self.ncol), np.ones(self.ncol)
         hi[0] = np.inf
-        hi[self.cx:] = 2.0
+        hi[self.cx:self.cp] = 2.0
         if not self.free:
             for t, m0 in enumerate(fixed):
                 if m0 >= 0:
@@ -143,6 +147,15 @@ class _Model:
                      [1.0] * n + [float(n - 1)] * n, hi=float(n))
             rows.add([0] + [self.x(e, m) for e in range(E)] + [self.y(t, m) for t in range(n)],
                      np.concatenate([[1.0], -D[I, J], -hover]), lo=0.0)
+            # p_m = 1 only for a tour of exactly two CPs, the one case an edge is flown twice;
+            # otherwise an edge on the tour joins two of its CPs: x_em <= y_am + p_m, x_em <= 1 + p_m
+            ys = [self.y(t, m) for t in range(n)]
+            rows.add(ys + [self.cp + m], [1.0] * n + [float(n - 2)], hi=float(n))
+            rows.add(ys + [self.cp + m], [1.0] * n + [-2.0], lo=0.0)
+            for e in range(E):
+                rows.add([self.x(e, m), self.cp + m], [1.0, -1.0], hi=1.0)
+                rows.add([self.x(e, m), self.y(int(I[e]), m), self.cp + m], [1.0, -1.0, -1.0], hi=0.0)
+                rows.add([self.x(e, m), self.y(int(J[e]), m), self.cp + m], [1.0, -1.0, -1.0], hi=0.0)
         for a in aggregates:
             idx, val = [0], [a.c]
             for m in range(M):
@@ -197,6 +210,7 @@ class _Model:
                 sol[self.z(grp[0], m)] = 1.0
             elif len(grp) == 2:
                 sol[self.x(self.eid[grp[0], grp[1]], m)] = 2.0
+                sol[self.cp + m] = 1.0
             else:
                 for i in range(len(t)):
                     sol[self.x(self.eid[t[i], t[(i + 1) % len(t)]], m)] += 1.0
