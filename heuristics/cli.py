@@ -87,13 +87,23 @@ def _add_bound(p: argparse.ArgumentParser) -> None:
 def _run_bound(args: argparse.Namespace) -> int:
     from seamless.instance import load_instance
 
-    method = get_method("bound", "bound")
+    method = get_method("problem-bound" if hasattr(args, "opt_problem") else "bound", "bound")
     options = options_from_args(method, args)
     with flag_names(method):
         res = method.run(load_instance(args.instance), options)
     info = res.info
     if args.json:
         print(json.dumps(dict(info), indent=2, default=str))
+    elif method.name == "problem-bound":
+        tl = info["t_low"]
+        print(f"{info['problem']}: optimum >= {info['lower_bound']:.3f} s (certified: {info['certified']}; "
+              f"{info['wall_s']:.1f} s)")
+        for part in info["parts"]:
+            value = "none" if part["value"] is None else f"{part['value']:.3f} s"
+            print(f"  {part['name']}: {value} ({'proven' if part['proven'] else 'not proven'}, "
+                  f"{part['wall_s']:.1f} s)")
+        print(f"  T_low = {tl['t_low']:.3f} s (certified: {tl['certified']}; "
+              + ("enters region problems only)" if info["problem"].endswith("joint") else "an ingredient above)"))
     else:
         print(f"T_low = {info['t_low']:.3f} s (UAV {info['slowest_uav']}; certified: {info['certified']}, "
               f"every tour proven optimal: {info['tours_optimal']})")
@@ -104,4 +114,4 @@ def _run_bound(args: argparse.Namespace) -> int:
 
 
 register("plan", "plan with one of the planners and verify the plan", _add_plan, _run_plan)
-register("bound", "certified lower bounds on the optimum (T_low of eq. 28)", _add_bound, _run_bound)
+register("bound", "certified lower bounds on the optimum (T_low of eq. 28; --problem: the strongest for a problem)", _add_bound, _run_bound)
