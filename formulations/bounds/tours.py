@@ -415,7 +415,7 @@ def solve_tours(D: np.ndarray, hover: np.ndarray, num_uavs: int, *, fixed: list[
         return True
 
     if mdl.free:
-        _local_search(mdl, offer_groups := _Offer(mdl, D, dl, offer), dl)
+        _local_search(mdl, _Offer(mdl, D, dl, offer), dl)
     else:
         offer(np.array([[1 if m == f else 0 for m in range(M)] for f in fixed], dtype=int))
     fixed_cols = 0

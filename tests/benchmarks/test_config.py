@@ -22,7 +22,7 @@ def _cfg(**over):
     return base
 
 
-@pytest.mark.parametrize("name", ["default", "tiny", "paper", "gaps", "agreement"])
+@pytest.mark.parametrize("name", ["default", "tiny", "paper", "gaps", "agreement", "planner", "scale", "scale_milp", "solvers"])
 def test_shipped_configs_load(name):
     cfg = load_config(CONFIGS / f"{name}.toml")
     assert cfg.name == name and cfg.methods and cfg.instances
