@@ -37,6 +37,8 @@ __all__ = [
 ]
 
 HEURISTICS = ("pmtp", "ttp", "cstp", "refine")
+#: methods that make bounds only, no plans
+BOUNDS = ("bound", "problem-bound")
 EXACT = ("stage-milp", "minlp", "time-milp")
 #: A certified gap at most this is "proven optimal" (as formulations.solve.OPTIMAL_GAP).
 PROVEN_GAP = 1e-5
@@ -128,7 +130,7 @@ def gap_table(df: pd.DataFrame, reference: str) -> pd.DataFrame:
     if "t_low" in out:
         out["t_low_gap"] = (out["upper"] - out["t_low"]) / out["upper"]
     for label in dict.fromkeys(df["label"]):
-        if label == reference or df.loc[df["label"] == label, "method"].iloc[0] == "bound":
+        if label == reference or df.loc[df["label"] == label, "method"].iloc[0] in BOUNDS:
             continue
         d = _per_instance(df, label)
         value = d["completion_time"].where(d["completion_time"].notna(), d["upper_bound"])
@@ -496,14 +498,14 @@ def write_report(out: str | Path, df: pd.DataFrame | None = None, *, name: str =
                   f"Time profile of the exact methods of `{problem}` ({', '.join(labels)}): wall time of tasks that "
                   "proved optimality (gap at most 1e-5). One profile per problem: the optima of different problems "
                   "differ, so their times to a proof are not compared.", ""]
-    prof = performance_profile(df[df["method"] != "bound"], "quality")
+    prof = performance_profile(df[~df["method"].isin(BOUNDS)], "quality")
     if not prof.empty:
         plot_profile(prof, "plan quality (completion time)", out / "profile_quality.png")
         lines += ["![quality profile](profile_quality.png)", "",
                   "Quality profile: completion time of each method's verified plan against the best on the "
                   "instance (plans of every problem: a joint or P1 plan may beat every region stage plan).", ""]
 
-    planners = df[~df["method"].isin(("bound",))]
+    planners = df[~df["method"].isin(BOUNDS)]
     ttt = time_to_target(planners, target)
     pi = primal_integral(planners)
     agg = ttt.groupby("label", sort=False)["time_to_target_s"].agg(
