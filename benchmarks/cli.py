@@ -22,7 +22,7 @@ def _run(args: argparse.Namespace) -> int:
 
 
 register("reproduce", "reproduce the paper's simulation (section IV) through the benchmark runner: "
-                      "runs, comparison report and figures in --out (default results/reproduction)", _add, _run)
+                      "runs, comparison report and figures in --out (default out/reproduction)", _add, _run)
 
 
 # -- seamless bench -----------------------------------------------------------------------------
