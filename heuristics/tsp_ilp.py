@@ -9,8 +9,6 @@ for Held-Karp; this module holds the cycle model, the separation of subtour cuts
 from __future__ import annotations
 
 import math
-import os
-import sys
 import time
 from typing import TYPE_CHECKING
 
@@ -201,37 +199,11 @@ def _stoer_wagner_cuts(W: np.ndarray, limit: float) -> list[np.ndarray]:
 
 
 def _new_highs() -> highspy.Highs:
-    """A silent ``highspy.Highs``; the once-per-process banner is kept off stdout."""
-    import highspy
+    """A silent ``highspy.Highs`` with HiGHS's default thread count (reset if a formulation asked for another)."""
+    from seamless.highs import highs_threads, quiet_highs
 
-    from seamless.highs import highs_threads
-
-    highs_threads(None)  # HiGHS's default thread count (reset if a formulation asked for another)
-    global _BANNER_DONE
-    if _BANNER_DONE:
-        h = highspy.Highs()
-    else:
-        sys.stdout.flush()
-        try:
-            saved = os.dup(1)
-        except OSError:
-            saved = None
-        try:
-            if saved is not None:
-                devnull = os.open(os.devnull, os.O_WRONLY)
-                os.dup2(devnull, 1)
-                os.close(devnull)
-            h = highspy.Highs()
-        finally:
-            if saved is not None:
-                os.dup2(saved, 1)
-                os.close(saved)
-        _BANNER_DONE = True
-    h.setOptionValue("output_flag", False)
-    return h
-
-
-_BANNER_DONE = False
+    highs_threads(None)
+    return quiet_highs()
 
 
 def _degree_bound(prob: _Problem) -> float:

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-__all__ = ["highs_threads"]
+__all__ = ["highs_threads", "quiet_highs"]
 
 _STARTED_WITH: list[int | None] = []  # the thread count HiGHS's global scheduler was started with
 
@@ -24,3 +24,37 @@ def highs_threads(threads: int | None) -> int | None:
     if not _STARTED_WITH:
         _STARTED_WITH.append(threads)
     return threads
+
+
+_BANNER_DONE = False
+
+
+def quiet_highs():
+    """A new ``highspy.Highs`` with output off; the banner HiGHS prints once per process is kept off stdout."""
+    import os
+    import sys
+
+    import highspy
+
+    global _BANNER_DONE
+    if _BANNER_DONE:
+        h = highspy.Highs()
+    else:
+        sys.stdout.flush()
+        try:
+            saved = os.dup(1)
+        except OSError:
+            saved = None
+        try:
+            if saved is not None:
+                devnull = os.open(os.devnull, os.O_WRONLY)
+                os.dup2(devnull, 1)
+                os.close(devnull)
+            h = highspy.Highs()
+        finally:
+            if saved is not None:
+                os.dup2(saved, 1)
+                os.close(saved)
+        _BANNER_DONE = True
+    h.setOptionValue("output_flag", False)
+    return h

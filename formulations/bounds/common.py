@@ -14,8 +14,6 @@ that slack, as every bound of the project (``T_low`` included) does.
 
 from __future__ import annotations
 
-import os
-import sys
 import time
 from dataclasses import dataclass
 
@@ -112,33 +110,12 @@ class Rows:
         return n
 
 
-_BANNER = [False]
-
-
 def new_highs(threads: int | None = None, time_limit: float | None = None):
-    """A silent ``highspy.Highs`` (the once-per-process banner kept off stdout) with the project's thread rule."""
-    import highspy
-
-    from seamless.highs import highs_threads
+    """A silent ``highspy.Highs`` (:func:`seamless.highs.quiet_highs`) with the project's thread rule."""
+    from seamless.highs import highs_threads, quiet_highs
 
     highs_threads(threads)
-    if _BANNER[0]:
-        h = highspy.Highs()
-    else:
-        sys.stdout.flush()
-        saved = None
-        try:
-            saved = os.dup(1)
-            devnull = os.open(os.devnull, os.O_WRONLY)
-            os.dup2(devnull, 1)
-            os.close(devnull)
-            h = highspy.Highs()
-        finally:
-            if saved is not None:
-                os.dup2(saved, 1)
-                os.close(saved)
-        _BANNER[0] = True
-    h.setOptionValue("output_flag", False)
+    h = quiet_highs()
     h.setOptionValue("random_seed", 0)
     if threads is not None:
         h.setOptionValue("threads", int(threads))
