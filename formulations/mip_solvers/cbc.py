@@ -53,9 +53,27 @@ _LIB: list = []  # [(ffi, lib)] once loaded
 ELAPSED_TIME = 16  # Cbc IntParam: 1 = wall clock
 
 
+def _system_fortran_first() -> None:
+    """Load the system's Fortran runtime, if there is one, before ``mip`` loads cbcbox's.
+
+    cbcbox ships an older ``libgfortran.so.5``; once it is in a process, a later
+    import of cyipopt (Debian's Ipopt, whose MUMPS needs ``GFORTRAN_10``) fails.
+    The system's runtime is the newer one and serves cbcbox's libraries as well
+    (the soname is loaded once per process).
+    """
+    import ctypes
+
+    try:
+        ctypes.CDLL("libgfortran.so.5", mode=ctypes.RTLD_GLOBAL)
+    except OSError:  # no system runtime: nothing to keep apart
+        pass
+
+
 def _lib():
     if not _LIB:
         import cffi
+
+        _system_fortran_first()
         from mip.cbc import libfile
 
         ffi = cffi.FFI()
@@ -72,6 +90,7 @@ class CbcSolver(MipSolver):
     @classmethod
     def _missing_more(cls) -> str | None:
         try:
+            _system_fortran_first()
             import mip.cbc
 
             if not mip.cbc.has_cbc:
@@ -82,6 +101,7 @@ class CbcSolver(MipSolver):
         return None
 
     def __init__(self) -> None:
+        _system_fortran_first()
         import mip
 
         self._mip = mip

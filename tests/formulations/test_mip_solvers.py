@@ -270,3 +270,18 @@ def test_recorder_keeps_the_running_best_and_notes_reversals():
     assert heard == [(10.0, 1.0), (9.0, 1.0), (9.0, math.inf)]
     assert len(rec.worse) == 2 and "12.0" in rec.worse[0]
     assert np.all(np.diff([p.t for p in rec.points]) >= 0)
+
+
+def test_cbc_then_debians_ipopt_in_one_process():
+    # a bench worker runs tasks one after another in one process: CBC (cbcbox's Fortran runtime)
+    # must not keep a later cyipopt (Debian's MUMPS) from loading
+    import subprocess
+    import sys
+
+    if available("cbc") is not None:
+        pytest.skip(f"cbc: {available('cbc')}")
+    pytest.importorskip("cyipopt", reason="cyipopt: install with pip install -e '.[ipopt]'")
+    code = ("from formulations.mip_solvers.cbc import CbcSolver; CbcSolver(); "
+            "import cyipopt; print('ok')")
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0 and run.stdout.strip() == "ok", run.stderr[-500:]
