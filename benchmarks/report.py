@@ -45,9 +45,14 @@ PROVEN_GAP = 1e-5
 
 
 def load_results(path: str | Path) -> pd.DataFrame:
-    """The results of a run: a folder (its ``results.parquet``) or a Parquet/CSV file."""
+    """The results of a run: a folder (its ``results.parquet``, else its ``rows/``, as a run still going has
+    them) or a Parquet/CSV file."""
     p = Path(path)
     if p.is_dir():
+        rows = sorted((p / "rows").glob("*.parquet"))
+        if not (p / "results.parquet").exists() and rows:
+            return pd.concat([pd.read_parquet(r) for r in rows], ignore_index=True).sort_values("key",
+                                                                                             ignore_index=True)
         p = p / "results.parquet"
     return pd.read_parquet(p) if p.suffix == ".parquet" else pd.read_csv(p)
 
