@@ -39,7 +39,8 @@ import pandas as pd
 from benchmarks.report import fmt, load_results, md_table
 from seamless.method import PROBLEMS, bound_holds_for, plan_counts_for
 
-__all__ = ["row_problems", "problem_intervals", "excess", "prices", "interval_means", "write_scale_report"]
+__all__ = ["row_problems", "problem_intervals", "excess", "prices", "interval_means", "ingredients",
+           "write_scale_report"]
 
 STAGE_PLANNERS = ("pmtp", "cstp", "refine")  # their plans are region stage plans
 
@@ -139,6 +140,29 @@ def interval_means(values_lo: pd.Series, values_hi: pd.Series) -> tuple[float | 
     return lo, hi, int((values_lo.notna() & values_hi.notna()).sum()), n
 
 
+def ingredients(df: pd.DataFrame) -> pd.DataFrame:
+    """What each ingredient of the ``problem-bound`` rows gave, alone: per label and ingredient, the instances,
+    how many proved a value, its mean value and wall time, and on how many it was the largest (the bound)."""
+    rows = []
+    for _, r in df[df["method"] == "problem-bound"].iterrows():
+        raw = r.get("extra")
+        e = json.loads(raw) if isinstance(raw, str) and raw else {}
+        parts = e.get("parts") or []
+        proven = [p["value"] for p in parts if p.get("proven") and p.get("value") is not None]
+        top = max(proven) if proven else None
+        for p in parts:
+            rows.append({"label": r["label"], "instance": r["instance"], "ingredient": p["name"],
+                         "value": p.get("value") if p.get("proven") else None, "wall_s": p.get("wall_s"),
+                         "largest": top is not None and p.get("proven") and p.get("value") == top})
+    if not rows:
+        return pd.DataFrame(columns=["label", "ingredient", "instances", "proven", "mean", "mean_wall_s", "largest"])
+    d = pd.DataFrame(rows)
+    return d.groupby(["label", "ingredient"], sort=False).agg(
+        instances=("instance", "nunique"), proven=("value", lambda v: int(v.notna().sum())),
+        mean=("value", lambda v: float(v.mean()) if v.notna().all() else None),
+        mean_wall_s=("wall_s", "mean"), largest=("largest", "sum")).reset_index()
+
+
 def _pct(x) -> str:
     return fmt(x, 2, pct=True)
 
@@ -165,27 +189,42 @@ def write_scale_report(out: str | Path, frames: list[pd.DataFrame], *, command: 
     tasks = df.groupby("label")["status"].value_counts().unstack(fill_value=0)
     lines += ["## What ran", ""]
     lines += md_table(tasks.reset_index(), [("label", "label", None)] + [(c, c, None) for c in tasks.columns])
-    lines += ["", "## Gap per problem: means over the instances", ""]
-    summary = []
-    for P in PROBLEMS:
-        d = iv[iv["problem"] == P]
-        g = d["gap"]
-        summary.append({"problem": P, "instances": len(d), "with interval": int(g.notna().sum()),
-                        "mean gap": float(g.mean()) if g.notna().all() and len(g) else None,
-                        "max gap": float(g.max()) if g.notna().any() else None,
-                        "target": targets.get(P)})
-    s = pd.DataFrame(summary)
-    lines += md_table(s, [("problem", "problem", None), ("instances", "instances", None),
-                          ("with interval", "with an interval", None), ("mean gap", "mean gap", 2, True),
-                          ("max gap", "largest gap", 2, True), ("target", "target (mean)", 0, True)])
-    for P, tgt in targets.items():
-        g = iv.loc[iv["problem"] == P, "gap"]
-        if len(g) and g.notna().all():
-            lines.append(f"- {P}: mean certified gap {_pct(g.mean())} against the target {_pct(tgt)}: "
-                         f"**{'met' if g.mean() <= tgt else 'missed'}**.")
-        else:
-            lines.append(f"- {P}: {int(g.notna().sum())} of {len(g)} instances have an interval yet: "
-                         "the target cannot be judged.")
+    bounded = set(df.loc[df["method"] == "problem-bound", "instance"])
+    sets = {f"all {iv['instance'].nunique()} instances": iv}
+    if bounded:
+        sets[f"the {len(bounded)} instances of the problem bounds"] = iv[iv["instance"].isin(bounded)]
+    for set_name, ivs in sets.items():
+        lines += ["", f"## Gap per problem: means over {set_name}", ""]
+        summary = []
+        for P in PROBLEMS:
+            d = ivs[ivs["problem"] == P]
+            g = d["gap"]
+            summary.append({"problem": P, "instances": len(d), "with interval": int(g.notna().sum()),
+                            "mean gap": float(g.mean()) if g.notna().all() and len(g) else None,
+                            "max gap": float(g.max()) if g.notna().any() else None,
+                            "target": targets.get(P)})
+        lines += md_table(pd.DataFrame(summary), [
+            ("problem", "problem", None), ("instances", "instances", None),
+            ("with interval", "with an interval", None), ("mean gap", "mean gap", 2, True),
+            ("max gap", "largest gap", 2, True), ("target", "target (mean)", 0, True)])
+        for P, tgt in targets.items():
+            g = ivs.loc[ivs["problem"] == P, "gap"]
+            if len(g) and g.notna().all():
+                lines.append(f"- {P}: mean certified gap {_pct(g.mean())} against the target {_pct(tgt)}: "
+                             f"**{'met' if g.mean() <= tgt else 'missed'}**.")
+            else:
+                lines.append(f"- {P}: {int(g.notna().sum())} of {len(g)} instances have an interval: "
+                             "the target cannot be judged on this set.")
+    ing = ingredients(df)
+    if not ing.empty:
+        lines += ["", "## What each bound ingredient gives alone", "",
+                  "From the `problem-bound` rows: each ingredient's proven value (a solver stopped at its limit "
+                  "gives its dual bound), its mean over the instances where every run proved one, its wall time, "
+                  "and on how many instances it was the largest, i.e. the bound.", ""]
+        lines += md_table(ing, [("label", "label", None), ("ingredient", "ingredient", None),
+                                ("instances", "instances", None), ("proven", "proven", None),
+                                ("mean", "mean value (s)", 1), ("mean_wall_s", "mean wall (s)", 1),
+                                ("largest", "largest on", None)])
     lines += ["", "## PMTP's certified excess over each problem's optimum", "",
               "`[(T - U) / U, (T - L) / L]`, mean of each end over every instance.", ""]
     exr = []

@@ -48,3 +48,26 @@ def test_means_cover_every_instance_or_say_none():
     assert interval_means(pd.Series([0.1, 0.3]), pd.Series([0.2, 0.4]))[:3] == pytest.approx((0.2, 0.3, 2))
     lo, hi, both, n = interval_means(pd.Series([0.1, 0.3]), pd.Series([0.2, None]))
     assert lo == pytest.approx(0.2) and hi is None and (both, n) == (1, 2)
+
+
+def test_ingredients_alone_and_the_report_names_both_sets(tmp_path):
+    from benchmarks.scale_report import ingredients, write_scale_report
+
+    def pb(inst, parts):
+        r = _row("bound-p1-joint", "problem-bound", L=max(v for _, v, ok in parts if ok), bound_problem="p1-joint")
+        r["instance"] = inst
+        r["extra"] = json.dumps({"parts": [{"name": n, "value": v, "proven": ok, "wall_s": 1.0}
+                                           for n, v, ok in parts]})
+        return r
+
+    rows = [pb("i", [("lp", 10.0, True), ("tours", 30.0, True)]), pb("j", [("lp", 12.0, True), ("tours", 5.0, False)]),
+            _row("p1", "p1", T=40.0, assignment="joint") | {"instance": "i"},
+            _row("p1", "p1", T=50.0, assignment="joint") | {"instance": "j"},
+            _row("p1", "p1", T=60.0, assignment="joint") | {"instance": "k"}]
+    ing = ingredients(pd.DataFrame(rows)).set_index("ingredient")
+    assert ing.loc["lp", "proven"] == 2 and ing.loc["lp", "mean"] == pytest.approx(11.0)
+    assert ing.loc["tours", "proven"] == 1 and pd.isna(ing.loc["tours", "mean"])  # not proven everywhere: no mean
+    assert ing.loc["lp", "largest"] == 1 and ing.loc["tours", "largest"] == 1
+    text = write_scale_report(tmp_path, [pd.DataFrame(rows).assign(recipe="r")]).read_text()
+    assert "means over all 3 instances" in text and "means over the 2 instances of the problem bounds" in text
+    assert "p1-joint: mean certified gap" in text  # on the 2 bounded instances: [30, 40] and [12, 50]
