@@ -12,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 import time
 
+from formulations.bounds import DEFAULTS, INGREDIENTS, ingredients_for, problem_bound
 from seamless.errors import InputError
 from seamless.instance import Instance
 from seamless.method import PROBLEMS, Method, Options, Outcome, Progress, option, register
@@ -29,10 +30,19 @@ class ProblemBoundOptions(Options):
     time_limit: float | None = option(None, "time limit of each ingredient (s); none: until proven", above=0)
     threads: int | None = option(None, "HiGHS threads of each bound MILP (none: HiGHS's default; bench tasks: 1)",
                                  low=1)
+    ingredients: tuple[str, ...] | None = option(None, "which ingredients to run (none: every one valid for the "
+                                                 "problem that no other dominates)", choices=tuple(INGREDIENTS))
 
     def check(self) -> None:
         if self.problem is None:
             raise InputError("problem", None, f"a problem is required: one of {', '.join(PROBLEMS)}")
+        for name in self.ingredients or ():
+            if name not in ingredients_for(self.problem):
+                raise InputError("ingredients", name, f"not valid for {self.problem}: it bounds {INGREDIENTS[name]}")
+
+    def chosen(self) -> tuple[str, ...]:
+        """The ingredients that run."""
+        return tuple(self.ingredients) if self.ingredients else DEFAULTS[self.problem]
 
 
 @register
@@ -46,18 +56,14 @@ class ProblemBound(Method):
 
     def task_options(self, options: Options, time_limit: float) -> Options:
         """A bench task's limit is shared by ``T_low``'s tours and every ingredient of the problem."""
-        from formulations.bounds import DEFAULTS
-
         assert isinstance(options, ProblemBoundOptions)
-        share = float(time_limit) / (len(DEFAULTS[options.problem]) + 1)
+        share = float(time_limit) / (len(options.chosen()) + 1)
         return dataclasses.replace(options, time_limit=share, threads=1 if options.threads is None else options.threads)
 
     def solve(self, instance: Instance, options: ProblemBoundOptions, progress: Progress) -> Outcome:
-        from formulations.bounds import problem_bound
-
         t0 = time.perf_counter()
         pb = problem_bound(instance, options.problem, time_limit=options.time_limit, threads=options.threads,
-                           progress=progress.report)
+                           progress=progress.report, ingredients=options.chosen())
         return Outcome(self.name, "ok" if pb.certified else "timeout", "certified" if pb.certified else "uncertified",
                        lower_bound=pb.lower_bound if pb.certified else None, wall_s=time.perf_counter() - t0,
                        bound_problem=options.problem if pb.certified else None, info=pb.to_dict())

@@ -59,3 +59,16 @@ def test_a_bench_task_shares_its_limit_among_t_low_and_the_ingredients():
     assert task.time_limit == pytest.approx(70.0 / (len(DEFAULTS["p2-region"]) + 1))
     with pytest.raises(InputError, match="problem"):
         method.options_type()
+
+
+def test_chosen_ingredients_run_alone_and_must_fit_the_problem(inst, capsys):
+    assert main(["bound", str(inst), "--problem", "p2-region", "--ingredients", "t-low", "p2-flight-region",
+                 "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert [p["name"] for p in out["parts"]] == ["t-low", "p2-flight-region"]
+    assert out["lower_bound"] >= out["t_low"]["t_low"] - 1e-9
+    assert main(["bound", str(inst), "--problem", "p1-joint", "--ingredients", "t-low"]) == 2
+    assert "not valid for p1-joint" in capsys.readouterr().err
+    method = get_method("problem-bound")
+    task = method.task_options(method.options_type(problem="p2-region", ingredients=("t-low",)), 60.0)
+    assert task.time_limit == pytest.approx(30.0)
