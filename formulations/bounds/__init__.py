@@ -46,7 +46,7 @@ from seamless.errors import InputError
 from seamless.instance import Instance
 from seamless.method import NARROWER, PROBLEMS
 
-__all__ = ["PROBLEMS", "INGREDIENTS", "DEFAULTS", "Part", "ProblemBound", "problem_bound", "ingredients_for"]
+__all__ = ["PROBLEMS", "INGREDIENTS", "DEFAULTS", "Part", "ProblemBound", "problem_bound", "ingredients_for", "check_ingredients"]
 
 _NARROWER = NARROWER
 
@@ -75,6 +75,16 @@ DEFAULTS = {
     "p2-region": ("collection-lp-region", "t-low", "occupancy-region", "hover-conflict-region", "p2-flight-region",
                   "stage-milp-region"),
 }
+
+
+def check_ingredients(problem: str, names: Sequence[str]) -> None:
+    """An :class:`InputError` for the first name that is no ingredient, or none valid for ``problem``."""
+    valid = ingredients_for(problem)
+    for n in names:
+        if n not in INGREDIENTS:
+            raise InputError("ingredients", n, f"unknown ingredient; known: {', '.join(INGREDIENTS)}")
+        if n not in valid:
+            raise InputError("ingredients", n, f"not valid for {problem}: it bounds {INGREDIENTS[n]}")
 
 
 def ingredients_for(problem: str) -> tuple[str, ...]:
@@ -167,13 +177,8 @@ def problem_bound(instance: Instance, problem: str, *, time_limit: float | None 
         raise InputError("time_limit", time_limit, "must be a positive number of seconds")
     if threads is not None and (isinstance(threads, bool) or int(threads) != threads or threads < 1):
         raise InputError("threads", threads, "must be at least 1")
-    valid = ingredients_for(problem)
     names = tuple(DEFAULTS[problem] if ingredients is None else ingredients)
-    for n in names:
-        if n not in INGREDIENTS:
-            raise InputError("ingredients", n, f"unknown ingredient; known: {', '.join(INGREDIENTS)}")
-        if n not in valid:
-            raise InputError("ingredients", n, f"not valid for {problem}: it bounds {INGREDIENTS[n]}")
+    check_ingredients(problem, names)
     t0 = time.perf_counter()
     lb = lower_bound(instance, time_limit=time_limit)
     t_low = (lb, time.perf_counter() - t0)

@@ -12,7 +12,7 @@ from __future__ import annotations
 import dataclasses
 import time
 
-from formulations.bounds import DEFAULTS, INGREDIENTS, ingredients_for, problem_bound
+from formulations.bounds import DEFAULTS, INGREDIENTS, check_ingredients, problem_bound
 from seamless.errors import InputError
 from seamless.instance import Instance
 from seamless.method import PROBLEMS, Method, Options, Outcome, Progress, option, register
@@ -36,9 +36,7 @@ class ProblemBoundOptions(Options):
     def check(self) -> None:
         if self.problem is None:
             raise InputError("problem", None, f"a problem is required: one of {', '.join(PROBLEMS)}")
-        for name in self.ingredients or ():
-            if name not in ingredients_for(self.problem):
-                raise InputError("ingredients", name, f"not valid for {self.problem}: it bounds {INGREDIENTS[name]}")
+        check_ingredients(self.problem, self.ingredients or ())
 
     def chosen(self) -> tuple[str, ...]:
         """The ingredients that run."""
