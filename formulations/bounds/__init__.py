@@ -46,7 +46,8 @@ from seamless.errors import InputError
 from seamless.instance import Instance
 from seamless.method import NARROWER, PROBLEMS
 
-__all__ = ["PROBLEMS", "INGREDIENTS", "DEFAULTS", "Part", "ProblemBound", "problem_bound", "ingredients_for", "check_ingredients"]
+__all__ = ["PROBLEMS", "INGREDIENTS", "DEFAULTS", "Part", "ProblemBound", "problem_bound", "ingredients_for",
+           "check_ingredients"]
 
 _NARROWER = NARROWER
 
