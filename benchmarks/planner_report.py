@@ -95,10 +95,12 @@ def set_means(tab: pd.DataFrame, sets: dict[str, list[str]]) -> pd.DataFrame:
 def reference_table(tab: pd.DataFrame, gaps: pd.DataFrame | None, p1_vs_p2: pd.DataFrame | None) -> pd.DataFrame:
     """The P1 runs on the gap-table instances against the best verified plans and the proven P2 optima.
 
-    ``region_best`` is the best verified p1-region plan of the time-indexed MILP (``p1_vs_p2``'s ``best_T``
-    over its grid steps); ``p2_region_opt`` and ``p2_joint_opt`` the stage MILP's upper bound where it is proven
-    (gap at most :data:`benchmarks.report.PROVEN_GAP`); ``*_best_plan`` the best of every verified plan of the
-    problem known here, the P1 run's own included.
+    ``time_milp_region`` is the best verified p1-region plan of the time-indexed MILP (``p1_vs_p2``'s
+    ``best_T`` over its grid steps); ``p2_region_opt`` and ``p2_joint_opt`` the stage MILP's upper bound where it
+    is proven (gap at most :data:`benchmarks.report.PROVEN_GAP`); ``region_best_plan`` the best verified region
+    plan of the other methods (PMTP, the stage MILP, the time-indexed MILP) and ``joint_best_plan`` that or the
+    joint stage MILP's plan, whichever is shorter. ``*_vs_best`` is the P1 run against it (negative: the P1
+    plan is shorter than every other one).
     """
     out = tab[tab["instance"].isin(gaps["instance"].unique())].copy() if gaps is not None else tab.iloc[:0].copy()
     if out.empty:
@@ -114,15 +116,14 @@ def reference_table(tab: pd.DataFrame, gaps: pd.DataFrame | None, p1_vs_p2: pd.D
 
     out["p2_region_opt"] = out["instance"].map(proven("milp-region"))
     out["p2_joint_opt"] = out["instance"].map(proven("milp-joint"))
+    out["p2_region_plan"] = out["instance"].map(plans("milp-region"))
     out["p2_joint_plan"] = out["instance"].map(plans("milp-joint"))
     if p1_vs_p2 is not None and not p1_vs_p2.empty:
         out["time_milp_region"] = out["instance"].map(p1_vs_p2.groupby("instance")["best_T"].min())
     else:
         out["time_milp_region"] = np.nan
-    region_known = out[["time_milp_region", "p2_region_opt", "pmtp"]].min(axis=1)
-    out["region_best_plan"] = pd.concat([region_known, out.get("p1-region")], axis=1).min(axis=1)
-    joint_known = pd.concat([region_known, out["p2_joint_plan"], out.get("p1-joint")], axis=1).min(axis=1)
-    out["joint_best_plan"] = joint_known
+    out["region_best_plan"] = out[["time_milp_region", "p2_region_plan", "pmtp"]].min(axis=1)
+    out["joint_best_plan"] = out[["region_best_plan", "p2_joint_plan"]].min(axis=1)
     for label, best in (("p1-region", "region_best_plan"), ("p1-joint", "joint_best_plan")):
         if label in out:
             out[f"{label}_vs_best"] = (out[label] - out[best]) / out[best]
@@ -171,8 +172,9 @@ def write_planner_report(df: pd.DataFrame, out: Path, sets: dict[str, list[str]]
         lines += ["## Against the best verified plans and the proven P2 optima (gap-table instances)", "",
                   "`time-milp region`: the best verified plan of the time-indexed MILP of P1 (region) over its grid "
                   "steps (`results/p1_vs_p2`, K <= 6); `P2 opt`: the stage MILP's optimum where proven "
-                  "(`results/bench/gaps`); `best`: the best verified plan of the problem known here, the P1 run's "
-                  "own included (a region plan is also a joint plan).", ""]
+                  "(`results/bench/gaps`); `vs best`: the P1 run against the best verified plan of its problem by any "
+                  "other method here (region: PMTP, the stage MILP, the time-indexed MILP; joint: those or the joint "
+                  "stage MILP), negative where the P1 plan is shorter than all of them.", ""]
         lines += md_table(ref, [("instance", "instance", None), ("pmtp", "PMTP", 1),
                                 ("time_milp_region", "time-milp region", 1), ("p2_region_opt", "P2 region opt", 1),
                                 ("p1-region", "p1-region", 1), ("p1-region_vs_best", "vs best", 2, True),
@@ -183,7 +185,7 @@ def write_planner_report(df: pd.DataFrame, out: Path, sets: dict[str, list[str]]
                   if f"{label}_vs_best" in ref}
         at_opt = {label: (int((ref[f"{label}_vs_p2_opt"] <= 1e-9).sum()), int(ref[f"{label}_vs_p2_opt"].notna().sum()))
                   for label in P1_LABELS if f"{label}_vs_p2_opt" in ref}
-        lines += ["", "Within 1 % of the best verified plan of its problem: "
+        lines += ["", "Within 1 % of (or below) the best verified plan of its problem by the other methods: "
                   + ", ".join(f"{k} {v} of {len(ref)}" for k, v in within.items())
                   + "; at or below the proven P2 optimum of its assignment: "
                   + ", ".join(f"{k} {a} of {n}" for k, (a, n) in at_opt.items()) + ".", ""]

@@ -48,9 +48,11 @@ def test_references_take_proven_optima_only(rows):
     p1p2 = pd.DataFrame([{"instance": "a", "best_T": 88.0}, {"instance": "a", "best_T": 89.0}])
     ref = reference_table(planner_table(rows), gaps, p1p2).set_index("instance")
     assert ref.loc["a", "time_milp_region"] == 88.0 and np.isnan(ref.loc["a", "p2_joint_opt"])
-    assert ref.loc["a", "region_best_plan"] == 88.0
+    assert ref.loc["a", "region_best_plan"] == 88.0  # the other methods' plans, not the P1 run's own
     assert ref.loc["a", "p1-region_vs_best"] == pytest.approx(2.0 / 88.0)
     assert ref.loc["a", "joint_best_plan"] == 70.0  # a verified joint stage plan, proven or not
+    assert ref.loc["a", "p1-joint_vs_best"] == pytest.approx(5.0 / 70.0)
+    assert ref.loc["b", "region_best_plan"] == 190.0 and ref.loc["b", "p1-region_vs_best"] < 0
     assert ref.loc["b", "p1-region_vs_p2_opt"] == pytest.approx(-10.0 / 190.0)
 
 
