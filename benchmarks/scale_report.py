@@ -23,7 +23,8 @@ the means over every instance of the set, as intervals (the mean of the lower
 ends, the mean of the upper ends), never over a selection.
 
 Several results folders may be pooled (``--also``): the rows of one instance
-are the rows with the same instance name and the same recipe.
+are the rows with the same instance name and the same recipe; the instances are
+those of the first folder.
 """
 
 from __future__ import annotations
@@ -171,6 +172,7 @@ def write_scale_report(out: str | Path, frames: list[pd.DataFrame], *, command: 
                        targets: dict[str, float] | None = None) -> Path:
     """``OUT/scale.md`` and ``OUT/intervals.csv`` from the pooled rows."""
     out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
     df = _pool(frames)
     iv = problem_intervals(df)
     iv.to_csv(out / "intervals.csv", index=False)
@@ -266,10 +268,12 @@ def write_scale_report(out: str | Path, frames: list[pd.DataFrame], *, command: 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m benchmarks.scale_report", description=__doc__.split("\n")[0])
     ap.add_argument("results", help="results folder (its results.parquet)")
-    ap.add_argument("--also", nargs="*", default=[], help="other results folders whose rows are pooled")
+    ap.add_argument("--also", nargs="*", default=[],
+                    help="other results folders whose rows of the first folder's instances are pooled")
     ap.add_argument("--out", help="where scale.md and intervals.csv go (default: the first folder)")
     a = ap.parse_args(argv)
-    frames = [load_results(a.results)] + [load_results(p) for p in a.also]
+    first = load_results(a.results)
+    frames = [first] + [f[f["instance"].isin(first["instance"])] for f in map(load_results, a.also)]
     cmd = f"python -m benchmarks.scale_report {a.results}" + (f" --also {' '.join(a.also)}" if a.also else "")
     print(write_scale_report(a.out or a.results, frames, command=cmd))
     return 0

@@ -71,3 +71,16 @@ def test_ingredients_alone_and_the_report_names_both_sets(tmp_path):
     text = write_scale_report(tmp_path, [pd.DataFrame(rows).assign(recipe="r")]).read_text()
     assert "means over all 3 instances" in text and "means over the 2 instances of the problem bounds" in text
     assert "p1-joint: mean certified gap" in text  # on the 2 bounded instances: [30, 40] and [12, 50]
+
+
+def test_main_pools_only_the_first_folders_instances(tmp_path):
+    from benchmarks.scale_report import main
+
+    first = pd.DataFrame([_row("t_low", "bound", L=90.0), _row("pmtp", "pmtp", T=110.0)])
+    other = pd.DataFrame([_row("p1", "p1", T=100.0), _row("p1", "p1", T=50.0) | {"instance": "elsewhere"}])
+    first.to_csv(tmp_path / "a.csv", index=False)
+    other.to_csv(tmp_path / "b.csv", index=False)
+    assert main([str(tmp_path / "a.csv"), "--also", str(tmp_path / "b.csv"), "--out", str(tmp_path / "out")]) == 0
+    iv = pd.read_csv(tmp_path / "out" / "intervals.csv")
+    assert set(iv["instance"]) == {"i"}
+    assert iv.set_index("problem").loc["p1-region", "U"] == 100.0  # the pooled P1 plan of the same instance
