@@ -1,8 +1,13 @@
-"""One rule for HiGHS's threads, shared by every module that runs HiGHS."""
+"""One rule for HiGHS's threads, shared by every module that runs HiGHS; a quiet start (no banner on stdout)."""
 
 from __future__ import annotations
 
-__all__ = ["highs_threads", "quiet_highs"]
+import contextlib
+import os
+import sys
+from collections.abc import Iterator
+
+__all__ = ["highs_threads", "quiet_highs", "quiet_fd"]
 
 _STARTED_WITH: list[int | None] = []  # the thread count HiGHS's global scheduler was started with
 
@@ -26,35 +31,38 @@ def highs_threads(threads: int | None) -> int | None:
     return threads
 
 
+@contextlib.contextmanager
+def quiet_fd(fd: int = 1) -> Iterator[None]:
+    """Silence a C library's prints to file descriptor ``fd`` (HiGHS's banner, CBC's reader)."""
+    for stream in (sys.stdout, sys.stderr):
+        stream.flush()
+    try:
+        saved = os.dup(fd)
+    except OSError:  # no such descriptor (an embedded interpreter): nothing to silence
+        yield
+        return
+    try:
+        with open(os.devnull, "wb") as null:
+            os.dup2(null.fileno(), fd)
+            yield
+    finally:
+        os.dup2(saved, fd)
+        os.close(saved)
+
+
 _BANNER_DONE = False
 
 
 def quiet_highs():
     """A new ``highspy.Highs`` with output off; the banner HiGHS prints once per process is kept off stdout."""
-    import os
-    import sys
-
     import highspy
 
     global _BANNER_DONE
     if _BANNER_DONE:
         h = highspy.Highs()
     else:
-        sys.stdout.flush()
-        try:
-            saved = os.dup(1)
-        except OSError:
-            saved = None
-        try:
-            if saved is not None:
-                devnull = os.open(os.devnull, os.O_WRONLY)
-                os.dup2(devnull, 1)
-                os.close(devnull)
+        with quiet_fd(1):
             h = highspy.Highs()
-        finally:
-            if saved is not None:
-                os.dup2(saved, 1)
-                os.close(saved)
         _BANNER_DONE = True
     h.setOptionValue("output_flag", False)
     return h

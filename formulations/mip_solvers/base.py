@@ -37,12 +37,10 @@ columns and keep whatever value they had.
 
 from __future__ import annotations
 
-import contextlib
 import math
-import os
 import time
 from abc import ABC, abstractmethod
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, ClassVar
@@ -50,6 +48,8 @@ from typing import Any, ClassVar
 import numpy as np
 import pyomo.environ as pyo
 from pyomo.core.base.var import VarData
+
+from seamless.highs import quiet_fd
 
 __all__ = ["STATUSES", "TracePoint", "MipResult", "Outcome", "Recorder", "MipSolver", "Export", "export_model",
            "write_mps", "quiet_fd", "REL_TOL"]
@@ -367,22 +367,3 @@ def write_mps(model: pyo.ConcreteModel, path: str | Path, *, symbolic: bool = Fa
     return exp
 
 
-@contextlib.contextmanager
-def quiet_fd(fd: int = 1) -> Iterator[None]:
-    """Silence a C library's prints to file descriptor ``fd`` (CBC's reader prints a line per file)."""
-    import sys
-
-    for stream in (sys.stdout, sys.stderr):
-        stream.flush()
-    try:
-        saved = os.dup(fd)
-    except OSError:  # no such descriptor (an embedded interpreter): nothing to silence
-        yield
-        return
-    try:
-        with open(os.devnull, "wb") as null:
-            os.dup2(null.fileno(), fd)
-            yield
-    finally:
-        os.dup2(saved, fd)
-        os.close(saved)
