@@ -274,14 +274,15 @@ def test_recorder_keeps_the_running_best_and_notes_reversals():
 
 def test_cbc_then_debians_ipopt_in_one_process():
     # a bench worker runs tasks one after another in one process: CBC (cbcbox's Fortran runtime)
-    # must not keep a later cyipopt (Debian's MUMPS) from loading
+    # must not keep a later cyipopt (Debian's MUMPS) from loading. Everything runs in a fresh process:
+    # this one may have loaded CBC already.
+    import importlib.util
     import subprocess
     import sys
 
-    if available("cbc") is not None:
-        pytest.skip(f"cbc: {available('cbc')}")
-    pytest.importorskip("cyipopt", reason="cyipopt: install with pip install -e '.[ipopt]'")
-    code = ("from formulations.mip_solvers.cbc import CbcSolver; CbcSolver(); "
-            "import cyipopt; print('ok')")
+    if importlib.util.find_spec("cyipopt") is None or importlib.util.find_spec("mip") is None:
+        pytest.skip("cyipopt or mip missing: install with pip install -e '.[ipopt,cbc]'")
+    code = ("from formulations.mip_solvers import available; assert available('cbc') is None, available('cbc'); "
+            "from formulations.mip_solvers.cbc import CbcSolver; CbcSolver(); import cyipopt; print('ok')")
     run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert run.returncode == 0 and run.stdout.strip() == "ok", run.stderr[-500:]
