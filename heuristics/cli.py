@@ -85,9 +85,14 @@ def _add_bound(p: argparse.ArgumentParser) -> None:
 
 
 def _run_bound(args: argparse.Namespace) -> int:
+    from seamless.errors import InputError
     from seamless.instance import load_instance
 
     method = get_method("problem-bound" if hasattr(args, "opt_problem") else "bound", "bound")
+    own = {spec.name for spec in method.options_type.specs()}
+    for key, value in vars(args).items():
+        if key.startswith("opt_") and key[4:] not in own:
+            raise InputError("--" + key[4:].replace("_", "-"), value, "needs --problem (an option of the problem bounds)")
     options = options_from_args(method, args)
     with flag_names(method):
         res = method.run(load_instance(args.instance), options)
@@ -102,8 +107,9 @@ def _run_bound(args: argparse.Namespace) -> int:
             value = "none" if part["value"] is None else f"{part['value']:.3f} s"
             print(f"  {part['name']}: {value} ({'proven' if part['proven'] else 'not proven'}, "
                   f"{part['wall_s']:.1f} s)")
+        used = any(p["name"] == "t-low" for p in info["parts"])
         print(f"  T_low = {tl['t_low']:.3f} s (certified: {tl['certified']}; "
-              + ("enters region problems only)" if info["problem"].endswith("joint") else "an ingredient above)"))
+              + ("an ingredient above)" if used else "not an ingredient here)"))
     else:
         print(f"T_low = {info['t_low']:.3f} s (UAV {info['slowest_uav']}; certified: {info['certified']}, "
               f"every tour proven optimal: {info['tours_optimal']})")

@@ -67,7 +67,8 @@ INGREDIENTS = {
     "stage-milp-region": "p2-region",
 }
 
-#: what each problem runs by default (the ingredients valid for it that no other one of its list dominates)
+#: what each problem runs by default: the ingredients valid for it, less those a region ingredient dominates (module
+#: docstring); some in a list still dominate others of it (occupancy-joint over no-backhaul), so both are measured
 DEFAULTS = {
     "p1-joint": ("collection-lp-joint", "no-backhaul", "occupancy-joint"),
     "p1-region": ("collection-lp-region", "t-low", "occupancy-region"),
@@ -165,21 +166,21 @@ def problem_bound(instance: Instance, problem: str, *, time_limit: float | None 
                   ingredients: Sequence[str] | None = None) -> ProblemBound:
     """The strongest lower bound the project proves for ``problem`` (module docstring).
 
-    ``time_limit`` (s) applies to each ingredient; ``threads`` to every HiGHS
-    solve; ``progress(incumbent=None, bound=..., note=...)`` hears the best bound
-    after each ingredient. ``ingredients`` (default :data:`DEFAULTS`) picks which
-    to run; each must be valid for the problem.
+    ``time_limit`` (s) applies to each ingredient that runs a MILP or LP (the
+    tours, the collection LP, the stage MILP) and to each exact TSP of ``T_low``
+    (one per UAV); the hover-conflict ingredients keep the stage MILP's own
+    fixed limit for their set partitioning. ``threads`` applies to the bound
+    MILPs (the TSP solves of ``T_low`` use HiGHS's default). ``progress(incumbent=None,
+    bound=..., note=...)`` hears the best bound after each ingredient.
+    ``ingredients`` (default :data:`DEFAULTS`) picks which to run; each must be
+    valid for the problem.
     """
+    from formulations.bounds.method import ProblemBoundOptions  # its checks, one line per bad field
     from heuristics.bound import lower_bound
 
-    if problem not in PROBLEMS:
-        raise InputError("problem", problem, f"expected one of {', '.join(PROBLEMS)}")
-    if time_limit is not None and (isinstance(time_limit, bool) or not (math.isfinite(time_limit) and time_limit > 0)):
-        raise InputError("time_limit", time_limit, "must be a positive number of seconds")
-    if threads is not None and (isinstance(threads, bool) or int(threads) != threads or threads < 1):
-        raise InputError("threads", threads, "must be at least 1")
-    names = tuple(DEFAULTS[problem] if ingredients is None else ingredients)
-    check_ingredients(problem, names)
+    opts = ProblemBoundOptions(problem=problem, time_limit=time_limit, threads=threads,
+                               ingredients=None if ingredients is None else tuple(ingredients))
+    names = opts.chosen()
     t0 = time.perf_counter()
     lb = lower_bound(instance, time_limit=time_limit)
     t_low = (lb, time.perf_counter() - t0)

@@ -77,7 +77,7 @@ class Part:
 
     def to_dict(self) -> dict:
         return {"name": self.name, "value": self.value, "proven": self.proven, "wall_s": self.wall_s,
-                "valid_for": list(self.valid_for)}
+                "valid_for": list(self.valid_for), "optimal": self.optimal, "detail": self.detail}
 
 
 class Rows:

@@ -30,12 +30,14 @@ class ProblemBoundOptions(Options):
     time_limit: float | None = option(None, "time limit of each ingredient (s); none: until proven", above=0)
     threads: int | None = option(None, "HiGHS threads of each bound MILP (none: HiGHS's default; bench tasks: 1)",
                                  low=1)
-    ingredients: tuple[str, ...] | None = option(None, "which ingredients to run (none: every one valid for the "
-                                                 "problem that no other dominates)", choices=tuple(INGREDIENTS))
+    ingredients: tuple[str, ...] | None = option(None, "which ingredients to run (none: the problem's default list, "
+                                                 "formulations.bounds.DEFAULTS)", choices=tuple(INGREDIENTS))
 
     def check(self) -> None:
         if self.problem is None:
             raise InputError("problem", None, f"a problem is required: one of {', '.join(PROBLEMS)}")
+        if self.ingredients is not None and not self.ingredients:
+            raise InputError("ingredients", [], "name at least one, or leave the option out for the default list")
         check_ingredients(self.problem, self.ingredients or ())
 
     def chosen(self) -> tuple[str, ...]:
@@ -53,7 +55,13 @@ class ProblemBound(Method):
     options_type = ProblemBoundOptions
 
     def task_options(self, options: Options, time_limit: float) -> Options:
-        """A bench task's limit is shared by ``T_low``'s tours and every ingredient of the problem."""
+        """A bench task's limit, split in equal shares: one for ``T_low`` and one for each ingredient.
+
+        ``T_low``'s share is the limit of each of its exact TSP solves (one per UAV); at the paper's scale they
+        are proven in well under a second, so the task ends within its limit, but a task whose tours run to
+        their limits may need ``M`` shares for them (the runner's kill at 1.5 x the limit + 30 s then records
+        it as a timeout with the bound it last reported).
+        """
         assert isinstance(options, ProblemBoundOptions)
         share = float(time_limit) / (len(options.chosen()) + 1)
         return dataclasses.replace(options, time_limit=share, threads=1 if options.threads is None else options.threads)

@@ -174,7 +174,7 @@ def test_result_json_and_parts():
     assert d["problem"] == "p2-region" and d["certified"]
     assert [p["name"] for p in d["parts"]] == list(DEFAULTS["p2-region"])
     for p, part in zip(d["parts"], res.parts):
-        assert set(p) == {"name", "value", "proven", "wall_s", "valid_for"}
+        assert set(p) == {"name", "value", "proven", "wall_s", "valid_for", "optimal", "detail"}
         assert tuple(p["valid_for"]) == NARROWER[INGREDIENTS[p["name"]]]
     assert d["lower_bound"] == max(p["value"] for p in d["parts"] if p["proven"])
     assert d["t_low"]["t_low"] == pytest.approx(res.t_low.t_low) and "certified" in d["t_low"]

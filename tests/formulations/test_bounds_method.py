@@ -46,7 +46,8 @@ def test_region_bound_is_at_least_t_low(inst, capsys):
 
 def test_flags_of_the_problem_bound_need_problem_and_bad_values_exit_2(inst, capsys):
     assert main(["bound", str(inst), "--threads", "1"]) == 2
-    assert "--threads" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "--threads" in err and "needs --problem" in err
     assert main(["bound", str(inst), "--problem", "p1-joint", "--time-limit", "-1"]) == 2
     assert "time" in capsys.readouterr().err
 
