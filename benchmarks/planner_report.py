@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -69,8 +70,9 @@ def planner_table(df: pd.DataFrame) -> pd.DataFrame:
 
 def set_means(tab: pd.DataFrame, sets: dict[str, list[str]]) -> pd.DataFrame:
     """Per set of families: instances, mean times, mean change, worst change, tasks without a plan, the largest
-    wall time to a first plan. Only instances on which every label has run enter (a run still going has not
-    reached the others); ``not_run`` counts the rest of the set."""
+    wall time to a first plan. Only instances on which every label has run, PMTP with a plan, enter (a run still
+    going has not reached the others); ``not_run`` counts the rest of the set, and the report says so. ``T_low``'s
+    mean is given only where every instance has one."""
     rows = []
     ran = np.logical_and.reduce([tab[f"{label}_ran"] for label in P1_LABELS if f"{label}_ran" in tab]
                                 + [tab["pmtp"].notna()])
@@ -79,7 +81,7 @@ def set_means(tab: pd.DataFrame, sets: dict[str, list[str]]) -> pd.DataFrame:
         if t.empty:
             continue
         row = {"set": name, "instances": len(t), "not_run": int((tab["family"].isin(fams) & ~ran).sum()),
-               "pmtp": t["pmtp"].mean(), "t_low": t["t_low"].mean()}
+               "pmtp": t["pmtp"].mean(), "t_low": t["t_low"].mean() if t["t_low"].notna().all() else None}
         for label in P1_LABELS:
             if label not in t:
                 continue
@@ -143,7 +145,8 @@ def write_planner_report(df: pd.DataFrame, out: Path, sets: dict[str, list[str]]
     means = set_means(tab, sets)
     lines = ["# The P1 planner against PMTP", "", f"Made by `{command}`." if command else "", "",
              "Completion times in seconds of verified plans; change = (T_p1 - T_pmtp) / T_pmtp (negative: shorter). "
-             "Means cover every instance of the set; a P1 task without a plan would count at PMTP's time "
+             "Means cover every instance of the set on which every method ran (`not run yet` counts the others: "
+             "a run still going, or PMTP without a plan); a P1 task without a plan counts at PMTP's time "
              "(`no plan`).", "", "## Means", ""]
     cols = [("set", "set", None), ("instances", "instances", None), ("not_run", "not run yet", None),
             ("pmtp", "PMTP", 1), ("t_low", "T_low", 1)]
@@ -205,12 +208,22 @@ def main(argv: list[str] | None = None) -> int:
             "paper scale, balanced clusters at -38.5 dB (seeds 0-19)": ["balanced-38.5dB", "balanced-38.5dB-more"],
             "paper scale, all 40": ["kmeans-40dB", "kmeans-40dB-more", "balanced-38.5dB", "balanced-38.5dB-more"],
             "gap tables: generated (K 4-12, M 2-3)": ["generated"], "gap tables: 3 km scenarios": ["scenario-3km"]}
-    cmd = "python -m benchmarks.planner_report " + " ".join(argv if argv is not None else __import__("sys").argv[1:])
+    cmd = "python -m benchmarks.planner_report " + " ".join(argv if argv is not None else sys.argv[1:])
     path = write_planner_report(df, Path(a.out), sets, load_results(a.gaps) if a.gaps else None,
                                 pd.read_csv(a.p1_vs_p2) if a.p1_vs_p2 else None, command=cmd)
     print(f"wrote {path}")
     return 0
 
 
+def _cli() -> int:
+    from seamless.errors import InputError
+
+    try:
+        return main()
+    except (InputError, ValueError) as exc:  # bad folders, instances made differently in pooled runs
+        print(f"python -m benchmarks.planner_report: error: {exc}", file=sys.stderr)
+        return 2
+
+
 if __name__ == "__main__":
-    raise SystemExit(main())
+    raise SystemExit(_cli())

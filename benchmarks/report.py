@@ -22,6 +22,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import sys
 from pathlib import Path
 from typing import Iterable, Sequence
 
@@ -45,15 +46,26 @@ PROVEN_GAP = 1e-5
 
 
 def load_results(path: str | Path) -> pd.DataFrame:
-    """The results of a run: a folder (its ``results.parquet``, else its ``rows/``, as a run still going has
-    them) or a Parquet/CSV file."""
+    """The results of a run: a folder (its ``results.parquet``, the rows of its config's tasks; else its
+    ``rows/``, as a run still going has them) or a Parquet/CSV file. A folder whose rows are newer than its
+    export is said on stderr (``seamless bench-report`` remakes the export)."""
     p = Path(path)
+    if not p.exists() or (p.is_dir() and not (p / "results.parquet").exists() and not (p / "rows").is_dir()):
+        from seamless.errors import InputError
+
+        raise InputError("results", str(path), "no results here (a folder with results.parquet or rows/, "
+                                               "or a Parquet or CSV file)")
     if p.is_dir():
-        rows = sorted((p / "rows").glob("*.parquet"))
-        if not (p / "results.parquet").exists() and rows:
-            return pd.concat([pd.read_parquet(r) for r in rows], ignore_index=True).sort_values("key",
-                                                                                             ignore_index=True)
-        p = p / "results.parquet"
+        rows = list((p / "rows").glob("*.parquet"))
+        export = p / "results.parquet"
+        if not export.exists() and rows:
+            from benchmarks.store import ResultStore
+
+            return ResultStore(p).frame().sort_values("key", ignore_index=True)
+        if rows and export.exists() and max(r.stat().st_mtime for r in rows) > export.stat().st_mtime:
+            print(f"note: {p} has rows newer than its results.parquet; `seamless bench-report {p}` updates it",
+                  file=sys.stderr)
+        p = export
     return pd.read_parquet(p) if p.suffix == ".parquet" else pd.read_csv(p)
 
 

@@ -32,6 +32,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -40,7 +41,7 @@ import pandas as pd
 from benchmarks.report import fmt, load_results, md_table
 from seamless.method import PROBLEMS, bound_holds_for, plan_counts_for
 
-__all__ = ["row_problems", "problem_intervals", "excess", "prices", "interval_means", "ingredients",
+__all__ = ["row_problems", "problem_intervals", "excess", "prices", "interval_means", "ingredients", "bound_sets",
            "write_scale_report"]
 
 STAGE_PLANNERS = ("pmtp", "cstp", "refine")  # their plans are region stage plans
@@ -164,6 +165,45 @@ def ingredients(df: pd.DataFrame) -> pd.DataFrame:
         mean_wall_s=("wall_s", "mean"), largest=("largest", "sum")).reset_index()
 
 
+def bound_sets(df: pd.DataFrame) -> dict[str, set]:
+    """Per problem: the instances with a ``problem-bound`` row for it or a wider problem (certified or not)."""
+    out: dict[str, set] = {P: set() for P in PROBLEMS}
+    for _, r in df[df["method"] == "problem-bound"].iterrows():
+        asked = None
+        for col in ("settings", "options"):
+            raw = r.get(col)
+            if isinstance(raw, str) and raw:
+                asked = json.loads(raw).get("problem") or asked
+        for P in PROBLEMS:
+            if isinstance(asked, str) and bound_holds_for(asked, P):
+                out[P].add(r["instance"])
+    return out
+
+
+def _gap_summary(title: str, sets: dict[str, pd.DataFrame], targets: dict[str, float]) -> list[str]:
+    lines = ["", title, ""]
+    summary = []
+    for P, d in sets.items():
+        g = d["gap"]
+        summary.append({"problem": P, "instances": len(d), "with interval": int(g.notna().sum()),
+                        "mean gap": float(g.mean()) if g.notna().all() and len(g) else None,
+                        "max gap": float(g.max()) if g.notna().any() else None, "target": targets.get(P)})
+    lines += md_table(pd.DataFrame(summary), [
+        ("problem", "problem", None), ("instances", "instances", None), ("with interval", "with an interval", None),
+        ("mean gap", "mean gap", 2, True), ("max gap", "largest gap", 2, True), ("target", "target (mean)", 0, True)])
+    for P, tgt in targets.items():
+        if P not in sets:
+            continue
+        g = sets[P]["gap"]
+        if len(g) and g.notna().all():
+            lines.append(f"- {P}: mean certified gap {_pct(g.mean())} over {len(g)} instances against the target "
+                         f"{_pct(tgt)}: **{'met' if g.mean() <= tgt else 'missed'}**.")
+        else:
+            lines.append(f"- {P}: {int(g.notna().sum())} of {len(g)} instances have an interval: "
+                         "the target cannot be judged on this set.")
+    return lines
+
+
 def _pct(x) -> str:
     return fmt(x, 2, pct=True)
 
@@ -191,32 +231,13 @@ def write_scale_report(out: str | Path, frames: list[pd.DataFrame], *, command: 
     tasks = df.groupby("label")["status"].value_counts().unstack(fill_value=0)
     lines += ["## What ran", ""]
     lines += md_table(tasks.reset_index(), [("label", "label", None)] + [(c, c, None) for c in tasks.columns])
-    bounded = set(df.loc[df["method"] == "problem-bound", "instance"])
-    sets = {f"all {iv['instance'].nunique()} instances": iv}
-    if bounded:
-        sets[f"the {len(bounded)} instances of the problem bounds"] = iv[iv["instance"].isin(bounded)]
-    for set_name, ivs in sets.items():
-        lines += ["", f"## Gap per problem: means over {set_name}", ""]
-        summary = []
-        for P in PROBLEMS:
-            d = ivs[ivs["problem"] == P]
-            g = d["gap"]
-            summary.append({"problem": P, "instances": len(d), "with interval": int(g.notna().sum()),
-                            "mean gap": float(g.mean()) if g.notna().all() and len(g) else None,
-                            "max gap": float(g.max()) if g.notna().any() else None,
-                            "target": targets.get(P)})
-        lines += md_table(pd.DataFrame(summary), [
-            ("problem", "problem", None), ("instances", "instances", None),
-            ("with interval", "with an interval", None), ("mean gap", "mean gap", 2, True),
-            ("max gap", "largest gap", 2, True), ("target", "target (mean)", 0, True)])
-        for P, tgt in targets.items():
-            g = ivs.loc[ivs["problem"] == P, "gap"]
-            if len(g) and g.notna().all():
-                lines.append(f"- {P}: mean certified gap {_pct(g.mean())} against the target {_pct(tgt)}: "
-                             f"**{'met' if g.mean() <= tgt else 'missed'}**.")
-            else:
-                lines.append(f"- {P}: {int(g.notna().sum())} of {len(g)} instances have an interval: "
-                             "the target cannot be judged on this set.")
+    sets = {P: iv[iv["problem"] == P] for P in PROBLEMS}
+    lines += _gap_summary(f"## Gap per problem: means over all {iv['instance'].nunique()} instances", sets, targets)
+    ran = bound_sets(df)
+    if any(ran.values()):
+        sets = {P: iv[(iv["problem"] == P) & iv["instance"].isin(ran[P])] for P in PROBLEMS if ran[P]}
+        lines += _gap_summary("## Gap per problem: means over the instances where a problem bound for it ran "
+                              "(`seamless bound --problem`, by the config's design, not by outcome)", sets, targets)
     ing = ingredients(df)
     if not ing.empty:
         lines += ["", "## What each bound ingredient gives alone", "",
@@ -279,5 +300,15 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
+def _cli() -> int:
+    from seamless.errors import InputError
+
+    try:
+        return main()
+    except (InputError, ValueError) as exc:  # bad folders, instances made differently in pooled runs
+        print(f"python -m benchmarks.scale_report: error: {exc}", file=sys.stderr)
+        return 2
+
+
 if __name__ == "__main__":
-    raise SystemExit(main())
+    raise SystemExit(_cli())

@@ -53,9 +53,10 @@ def test_means_cover_every_instance_or_say_none():
 def test_ingredients_alone_and_the_report_names_both_sets(tmp_path):
     from benchmarks.scale_report import ingredients, write_scale_report
 
-    def pb(inst, parts):
-        r = _row("bound-p1-joint", "problem-bound", L=max(v for _, v, ok in parts if ok), bound_problem="p1-joint")
+    def pb(inst, parts, problem="p1-joint"):
+        r = _row(f"bound-{problem}", "problem-bound", L=max(v for _, v, ok in parts if ok), bound_problem=problem)
         r["instance"] = inst
+        r["settings"] = json.dumps({"problem": problem})
         r["extra"] = json.dumps({"parts": [{"name": n, "value": v, "proven": ok, "wall_s": 1.0}
                                            for n, v, ok in parts]})
         return r
@@ -63,14 +64,16 @@ def test_ingredients_alone_and_the_report_names_both_sets(tmp_path):
     rows = [pb("i", [("lp", 10.0, True), ("tours", 30.0, True)]), pb("j", [("lp", 12.0, True), ("tours", 5.0, False)]),
             _row("p1", "p1", T=40.0, assignment="joint") | {"instance": "i"},
             _row("p1", "p1", T=50.0, assignment="joint") | {"instance": "j"},
-            _row("p1", "p1", T=60.0, assignment="joint") | {"instance": "k"}]
-    ing = ingredients(pd.DataFrame(rows)).set_index("ingredient")
+            _row("p1", "p1", T=60.0, assignment="joint") | {"instance": "k"},
+            pb("k", [("flight", 45.0, True)], problem="p2-region")]  # a P2 bound everywhere: not a P1 bound
+    ing = ingredients(pd.DataFrame(rows)[lambda d: d["label"] == "bound-p1-joint"]).set_index("ingredient")
     assert ing.loc["lp", "proven"] == 2 and ing.loc["lp", "mean"] == pytest.approx(11.0)
     assert ing.loc["tours", "proven"] == 1 and pd.isna(ing.loc["tours", "mean"])  # not proven everywhere: no mean
     assert ing.loc["lp", "largest"] == 1 and ing.loc["tours", "largest"] == 1
     text = write_scale_report(tmp_path, [pd.DataFrame(rows).assign(recipe="r")]).read_text()
-    assert "means over all 3 instances" in text and "means over the 2 instances of the problem bounds" in text
-    assert "p1-joint: mean certified gap" in text  # on the 2 bounded instances: [30, 40] and [12, 50]
+    assert "means over all 3 instances" in text and "where a problem bound for it ran" in text
+    # p1-joint is judged on the 2 instances its bound ran on: [30, 40] and [12, 50], gaps 25 % and 76 %
+    assert "p1-joint: mean certified gap 50.50 % over 2 instances" in text
 
 
 def test_main_pools_only_the_first_folders_instances(tmp_path):
