@@ -28,7 +28,13 @@ from benchmarks.report import PROVEN_GAP, fmt, load_results, md_table
 
 __all__ = ["planner_table", "set_means", "reference_table", "write_planner_report"]
 
-P1_LABELS = ("p1-joint", "p1-region")
+P1_LABELS = ("p1-joint", "p1-region")  # the labels compared with the gap tables' references
+
+
+def p1_labels(df: pd.DataFrame) -> list[str]:
+    """The labels of the P1 planner's runs (method ``p1``), those of :data:`P1_LABELS` first."""
+    labels = list(dict.fromkeys(df.loc[df["method"] == "p1", "label"])) if "method" in df else list(P1_LABELS)
+    return sorted(labels, key=lambda label: (label not in P1_LABELS, label))
 
 
 def _extra(raw) -> dict:
@@ -47,7 +53,7 @@ def planner_table(df: pd.DataFrame) -> pd.DataFrame:
     pick = lambda label, col: df[df["label"] == label].groupby("instance")[col].min()  # noqa: E731
     base["pmtp"] = base["instance"].map(pick("pmtp", "completion_time"))
     base["t_low"] = base["instance"].map(pick("t_low", "lower_bound"))
-    for label in P1_LABELS:
+    for label in p1_labels(df):
         d = df[df["label"] == label].drop_duplicates("instance").set_index("instance")
         if d.empty:
             continue
@@ -74,17 +80,17 @@ def set_means(tab: pd.DataFrame, sets: dict[str, list[str]]) -> pd.DataFrame:
     going has not reached the others); ``not_run`` counts the rest of the set, and the report says so. ``T_low``'s
     mean is given only where every instance has one."""
     rows = []
-    ran = np.logical_and.reduce([tab[f"{label}_ran"] for label in P1_LABELS if f"{label}_ran" in tab]
-                                + [tab["pmtp"].notna()])
+    labels = [c[:-4] for c in tab.columns if c.endswith("_ran")]
     for name, fams in sets.items():
-        t = tab[tab["family"].isin(fams) & ran]
+        in_set = tab["family"].isin(fams)
+        present = [label for label in labels if tab.loc[in_set, f"{label}_ran"].any()]  # run on this set at all
+        ran = np.logical_and.reduce([tab[f"{label}_ran"] for label in present] + [tab["pmtp"].notna()])
+        t = tab[in_set & ran]
         if t.empty:
             continue
-        row = {"set": name, "instances": len(t), "not_run": int((tab["family"].isin(fams) & ~ran).sum()),
+        row = {"set": name, "instances": len(t), "not_run": int((in_set & ~ran).sum()),
                "pmtp": t["pmtp"].mean(), "t_low": t["t_low"].mean() if t["t_low"].notna().all() else None}
-        for label in P1_LABELS:
-            if label not in t:
-                continue
+        for label in present:
             row |= {label: t[label].mean(), f"{label}_change": t[f"{label}_change"].mean(),
                     f"{label}_worst": t[f"{label}_change"].max(), f"{label}_best": t[f"{label}_change"].min(),
                     f"{label}_no_plan": int(t[f"{label}_no_plan"].sum()),
@@ -150,7 +156,7 @@ def write_planner_report(df: pd.DataFrame, out: Path, sets: dict[str, list[str]]
              "(`no plan`).", "", "## Means", ""]
     cols = [("set", "set", None), ("instances", "instances", None), ("not_run", "not run yet", None),
             ("pmtp", "PMTP", 1), ("t_low", "T_low", 1)]
-    for label in P1_LABELS:
+    for label in p1_labels(df):
         if label in means:
             cols += [(label, label, 1), (f"{label}_change", "mean change", 1, True),
                      (f"{label}_best", "best", 1, True), (f"{label}_worst", "worst", 1, True),
@@ -160,7 +166,7 @@ def write_planner_report(df: pd.DataFrame, out: Path, sets: dict[str, list[str]]
     lines += ["", "## Per instance", ""]
     cols = [("instance", "instance", None), ("K", "K", None), ("M", "M", None), ("pmtp", "PMTP", 1),
             ("t_low", "T_low", 1)]
-    for label in P1_LABELS:
+    for label in p1_labels(df):
         if label in tab:
             cols += [(label, label, 1), (f"{label}_change", "change", 1, True),
                      (f"{label}_first_s", "first s", 2), (f"{label}_improvements", "impr.", None),

@@ -61,3 +61,16 @@ def test_report_files(rows, tmp_path):
     text = path.read_text()
     assert "Made by `x`" in text and "| a |" in text and "-25.0 %" in text
     assert (tmp_path / "planner.csv").exists()
+
+
+def test_a_label_run_on_some_families_only_does_not_hide_the_others(rows):
+    df = rows.assign(method=rows["label"].map({"p1-joint": "p1", "p1-region": "p1"}).fillna(rows["label"]))
+    extra = pd.DataFrame([_row("a", "fam", "p1-joint-60s", 70.0, first=(100.0, 0.2)) | {"method": "p1"},
+                          _row("z", "other", "pmtp", 10.0) | {"method": "pmtp"},
+                          _row("z", "other", "p1-joint", 9.0, first=(10.0, 0.1)) | {"method": "p1"},
+                          _row("z", "other", "p1-region", 9.5, first=(10.0, 0.1)) | {"method": "p1"}])
+    tab = planner_table(pd.concat([df, extra], ignore_index=True))
+    means = set_means(tab, {"fam": ["fam"], "other": ["other"]}).set_index("set")
+    assert means.loc["fam", "instances"] == 1  # b has no 60 s run, c no P1 run: neither enters the mean
+    assert means.loc["fam", "p1-joint-60s_change"] == pytest.approx(-0.3)
+    assert means.loc["other", "instances"] == 1 and pd.isna(means.loc["other", "p1-joint-60s"])
