@@ -254,9 +254,18 @@ def write_scale_report(out: str | Path, frames: list[pd.DataFrame], *, command: 
     for P in PROBLEMS:
         d = ex[ex["problem"] == P]
         lo, hi, n_ok, n = interval_means(d["excess_lo"], d["excess_hi"])
-        exr.append({"problem": P, "lo": lo, "hi": hi, "n": f"{n_ok} of {n}"})
-    lines += md_table(pd.DataFrame(exr), [("problem", "problem", None), ("lo", "mean lower end", 2, True),
-                                          ("hi", "mean upper end", 2, True), ("n", "instances with both", None)])
+        row = {"problem": P, "lo": lo, "hi": hi, "n": f"{n_ok} of {n}"}
+        if ran.get(P):
+            d = d[d["instance"].isin(ran[P])]
+            lo, hi, n_ok, n = interval_means(d["excess_lo"], d["excess_hi"])
+            row |= {"b_lo": lo, "b_hi": hi, "b_n": f"{n_ok} of {n}"}
+        exr.append(row)
+    cols = [("problem", "problem", None), ("lo", "mean lower end", 2, True), ("hi", "mean upper end", 2, True),
+            ("n", "instances with both", None)]
+    if any(ran.values()):
+        cols += [("b_lo", "where its bounds ran: lower end", 2, True), ("b_hi", "upper end", 2, True),
+                 ("b_n", "instances with both", None)]
+    lines += md_table(pd.DataFrame(exr), cols)
     lines += ["", "## Prices of the simplifications", "",
               "The price of synchronised stages, `[max(0, L_p2 - U_p1), U_p2 - L_p1] / U_p2`, per assignment; the "
               "price of the region division, `[max(0, L_region - U_joint), U_region - L_joint] / U_region`, per "
