@@ -77,6 +77,8 @@ def _run_bench(args: argparse.Namespace) -> int:
 
 
 def _report(out) -> object:
+    from pathlib import Path
+
     from benchmarks.report import write_report
     from seamless.errors import InputError
     from seamless.jsonio import mapping, read_json
@@ -89,6 +91,15 @@ def _report(out) -> object:
     for key in ("name", "description", "command", "reference", "shift", "target"):
         if key not in meta:
             raise InputError(f"run.json.{key}", None, f"required field is missing in {out / 'run.json'}")
+    config = meta.get("config")
+    if isinstance(config, str) and Path(config).is_file() and any((out / "rows").glob("*.parquet")):
+        # the rows of the config's tasks, as the runner exports them at its end (a run stopped early or
+        # resumed since has rows its results.parquet lacks)
+        from benchmarks.config import load_config
+        from benchmarks.store import ResultStore
+        from benchmarks.tasks import expand
+
+        ResultStore(out).export([t.key for t in expand(load_config(config))])
     return write_report(out, name=meta["name"], description=meta["description"], command=meta["command"],
                         reference=meta["reference"], shift=meta["shift"], target=meta["target"])
 

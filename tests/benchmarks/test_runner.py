@@ -50,6 +50,20 @@ def test_tiny_sweep_on_two_workers(tiny_run):
     assert (tiny_run / "results.csv").exists()
 
 
+def test_bench_report_exports_the_configs_rows(tiny_run, tmp_path):
+    import shutil
+
+    out = tmp_path / "copy"
+    shutil.copytree(tiny_run, out)
+    before = pd.read_parquet(out / "results.parquet")
+    (out / "results.parquet").unlink()  # a run stopped before its export
+    stale = pd.read_parquet(next((out / "rows").glob("*.parquet"))).assign(key="0" * 16)  # no task of the config
+    stale.to_parquet(out / "rows" / f"{'0' * 16}.parquet", index=False)
+    assert cli_main(["bench-report", str(out)]) == 0
+    after = pd.read_parquet(out / "results.parquet")
+    assert sorted(after["key"]) == sorted(before["key"])
+
+
 @pytest.mark.parametrize("notebook", ["solver_comparison", "heuristic_vs_optimum"])
 def test_notebooks_execute(tiny_run, notebook):
     import nbformat
