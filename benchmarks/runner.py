@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import signal
 import sys
+import threading
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
@@ -105,6 +107,14 @@ def run_bench(config: BenchConfig, out: str | Path, *, workers: int = 2, schedul
             on_start()
         bar = _bar(len(todo), progress)
         bar.set_postfix_str(f"failed 0, timeout 0, skipped {len(tasks) - len(todo)} finished")
+        heard: list[bool] = []  # Ctrl-C reached this process (the workers may die of it before we notice)
+
+        def _on_sigint(signum, frame):
+            heard.append(True)
+            raise KeyboardInterrupt
+
+        main_thread = threading.current_thread() is threading.main_thread()  # only there may handlers be set
+        old_sigint = signal.signal(signal.SIGINT, _on_sigint) if main_thread else None
         try:
             # longest limits first, so that the slow tasks do not all end up last
             order = sorted(todo, key=lambda t: -t.time_limit)
@@ -122,7 +132,15 @@ def run_bench(config: BenchConfig, out: str | Path, *, workers: int = 2, schedul
         except KeyboardInterrupt:
             store.export(t.key for t in tasks)  # what finished is kept, and a rerun resumes from it
             raise
+        except Exception:
+            time.sleep(0.2)  # a Ctrl-C to the whole group may kill a worker first: its lost connection is not the news
+            if heard:
+                store.export(t.key for t in tasks)
+                raise KeyboardInterrupt from None
+            raise
         finally:
+            if old_sigint is not None:
+                signal.signal(signal.SIGINT, old_sigint)
             bar.close()
             client.close()
             if cluster is not None:
