@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from benchmarks.report import PROVEN_GAP, fmt, load_results, md_table
+from benchmarks.report import PROVEN_GAP, load_results, md_table, script_main
 
 __all__ = ["planner_table", "set_means", "reference_table", "write_planner_report"]
 
@@ -221,15 +221,5 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-def _cli() -> int:
-    from seamless.errors import InputError
-
-    try:
-        return main()
-    except (InputError, ValueError) as exc:  # bad folders, instances made differently in pooled runs
-        print(f"python -m benchmarks.planner_report: error: {exc}", file=sys.stderr)
-        return 2
-
-
 if __name__ == "__main__":
-    raise SystemExit(_cli())
+    raise SystemExit(script_main(main, "python -m benchmarks.planner_report"))

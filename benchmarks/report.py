@@ -45,6 +45,18 @@ EXACT = ("stage-milp", "minlp", "time-milp")
 PROVEN_GAP = 1e-5
 
 
+def script_main(main, prog: str) -> int:
+    """Run a report script's ``main()``; bad input (a folder without results, instances made differently in
+    pooled runs) is one line on stderr and exit status 2."""
+    from seamless.errors import InputError
+
+    try:
+        return main()
+    except (InputError, ValueError) as exc:
+        print(f"{prog}: error: {exc}", file=sys.stderr)
+        return 2
+
+
 def load_results(path: str | Path) -> pd.DataFrame:
     """The results of a run: a folder (its ``results.parquet``, the rows of its config's tasks; else its
     ``rows/``, as a run still going has them) or a Parquet/CSV file. A folder whose rows are newer than its

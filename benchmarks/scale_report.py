@@ -32,13 +32,12 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import sys
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from benchmarks.report import fmt, load_results, md_table
+from benchmarks.report import fmt, load_results, md_table, script_main
 from seamless.method import PROBLEMS, bound_holds_for, plan_counts_for
 
 __all__ = ["row_problems", "problem_intervals", "excess", "prices", "interval_means", "ingredients", "bound_sets",
@@ -309,15 +308,5 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-def _cli() -> int:
-    from seamless.errors import InputError
-
-    try:
-        return main()
-    except (InputError, ValueError) as exc:  # bad folders, instances made differently in pooled runs
-        print(f"python -m benchmarks.scale_report: error: {exc}", file=sys.stderr)
-        return 2
-
-
 if __name__ == "__main__":
-    raise SystemExit(_cli())
+    raise SystemExit(script_main(main, "python -m benchmarks.scale_report"))
