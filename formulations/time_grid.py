@@ -25,7 +25,7 @@ import numpy as np
 
 from formulations.stage_milp import directions
 from seamless.instance import Instance
-from seamless.plan import Collection, Plan, StagePlan, Trajectory
+from seamless.plan import Plan, StagePlan, Trajectory, step_collections
 from seamless.verify import DIST_TOL
 
 __all__ = ["GridPlan", "hover_steps", "grid_from_stage_plan", "subdivide", "retime", "separation_breaks",
@@ -79,21 +79,8 @@ class GridPlan:
             keep.append(L)
         T = float(t[-1])
         uavs = tuple(Trajectory(t[keep], self.q[keep, m, :]) for m in range(M))
-        collect: list[Collection] = []
-        for m in range(M):
-            n = 0
-            while n < L:
-                k = int(self.collect[n, m])
-                if k < 0:
-                    n += 1
-                    continue
-                n0 = n
-                while n < L and int(self.collect[n, m]) == k:
-                    n += 1
-                if t[n] > t[n0]:
-                    collect.append(Collection(m, k, float(t[n0]), float(t[n])))
-        collect.sort(key=lambda c: (c.start, c.uav))
-        return Plan(uavs=uavs, collect=tuple(collect), completion_time=T, method=method or self.source,
+        return Plan(uavs=uavs, collect=step_collections(self.collect, t), completion_time=T,
+                    method=method or self.source,
                     assignment=assignment, extra={"dt": self.dt, "steps": L})
 
 

@@ -67,7 +67,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from seamless.instance import Instance
-from seamless.plan import Collection, Plan, StagePlan, Trajectory
+from seamless.plan import Plan, StagePlan, Trajectory, step_collections
 
 __all__ = [
     "StepPlan",
@@ -244,21 +244,7 @@ def to_plan(instance: Instance, sp: StepPlan, durations: np.ndarray, method: str
     keep[-1] = L
     q = np.concatenate([sp.q, sp.q[:1]], axis=0)
     uavs = tuple(Trajectory(t[keep], q[keep, m, :]) for m in range(M))
-    collect: list[Collection] = []
-    for m in range(M):
-        n = 0
-        while n < L:
-            k = int(sp.collect[n, m])
-            if k < 0:
-                n += 1
-                continue
-            n0 = n
-            while n < L and int(sp.collect[n, m]) == k:
-                n += 1
-            if t[n] > t[n0]:
-                collect.append(Collection(m, k, float(t[n0]), float(t[n])))
-    collect.sort(key=lambda c: (c.start, c.uav))
-    return Plan(uavs=uavs, collect=tuple(collect), completion_time=float(t[-1]), method=method,
+    return Plan(uavs=uavs, collect=step_collections(sp.collect, t), completion_time=float(t[-1]), method=method,
                 assignment=assignment, extra={"steps": L})
 
 

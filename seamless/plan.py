@@ -37,6 +37,7 @@ __all__ = [
     "PlanTimes",
     "plan_times",
     "union_length",
+    "step_collections",
     "plan_from_dict",
     "stage_plan_from_dict",
     "load_plan",
@@ -278,6 +279,28 @@ def union_length(spans: Sequence[tuple[float, float]]) -> float:
         else:
             cur_b = max(cur_b, b)
     return total + (cur_b - cur_a if cur_b is not None else 0.0)
+
+
+def step_collections(collect: np.ndarray, t: np.ndarray) -> tuple[Collection, ...]:
+    """The collections of a step plan: ``collect[n, m]`` is the CP UAV ``m`` collects in step ``n`` (-1: none),
+    ``t`` the ``L + 1`` knot times; each run of steps with one CP is one collection, empty runs dropped,
+    sorted by start and UAV."""
+    L, M = collect.shape
+    out: list[Collection] = []
+    for m in range(M):
+        n = 0
+        while n < L:
+            k = int(collect[n, m])
+            if k < 0:
+                n += 1
+                continue
+            n0 = n
+            while n < L and int(collect[n, m]) == k:
+                n += 1
+            if t[n] > t[n0]:
+                out.append(Collection(m, k, float(t[n0]), float(t[n])))
+    out.sort(key=lambda c: (c.start, c.uav))
+    return tuple(out)
 
 
 def plan_times(plan: Plan) -> PlanTimes:

@@ -152,3 +152,12 @@ def test_an_instance_given_as_the_plan_is_named(tmp_path):
     p = write(tmp_path, INSTANCE.to_dict(), "inst.json")
     with pytest.raises(UnreadableInput, match=r"plan = '.*inst\.json': looks like a CP instance, not a plan"):
         load_plan(p, INSTANCE)
+
+
+def test_step_collections_runs_of_one_cp_and_empty_runs_dropped():
+    from seamless.plan import step_collections
+
+    collect = np.array([[0, -1], [0, 1], [-1, 1], [2, -1]])
+    t = np.array([0.0, 1.0, 3.0, 3.0, 5.0])  # step 2 lasts nothing
+    got = [(c.uav, c.cp, c.start, c.end) for c in step_collections(collect, t)]
+    assert got == [(0, 0, 0.0, 3.0), (1, 1, 1.0, 3.0), (0, 2, 3.0, 5.0)]
