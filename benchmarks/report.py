@@ -47,13 +47,16 @@ PROVEN_GAP = 1e-5
 
 def script_main(main, prog: str) -> int:
     """Run a report script's ``main()``; bad input (a folder without results, instances made differently in
-    pooled runs) is one line on stderr and exit status 2."""
+    pooled runs, an output folder that cannot be written) is one line on stderr and exit status 2."""
     from seamless.errors import InputError
 
     try:
         return main()
     except (InputError, ValueError) as exc:
         print(f"{prog}: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:  # an output folder that cannot be made or written
+        print(f"{prog}: error: {exc.filename}: {exc.strerror or exc}", file=sys.stderr)
         return 2
 
 

@@ -74,3 +74,15 @@ def test_a_label_run_on_some_families_only_does_not_hide_the_others(rows):
     assert means.loc["fam", "instances"] == 1  # b has no 60 s run, c no P1 run: neither enters the mean
     assert means.loc["fam", "p1-joint-60s_change"] == pytest.approx(-0.3)
     assert means.loc["other", "instances"] == 1 and pd.isna(means.loc["other", "p1-joint-60s"])
+
+
+def test_bad_folders_are_one_line_and_exit_2(rows, tmp_path, capsys):
+    from benchmarks.planner_report import main
+    from benchmarks.report import script_main
+
+    rows.assign(method="x").to_csv(tmp_path / "rows.csv", index=False)
+    (tmp_path / "file").write_text("")
+    assert script_main(lambda: main([str(tmp_path / "missing"), "--out", str(tmp_path / "o")]), "p") == 2
+    assert script_main(lambda: main([str(tmp_path / "rows.csv"), "--out", str(tmp_path / "file" / "o")]), "p") == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 2 and all(line.startswith("p: error: ") for line in err)
