@@ -58,7 +58,12 @@ def check_trace(res) -> None:
     if res.objective is not None:
         assert res.trace and res.trace[-1].incumbent == pytest.approx(res.objective, rel=1e-9)
     if res.bound is not None and math.isfinite(res.bound):
-        assert res.trace[-1].bound == pytest.approx(res.bound, rel=1e-9)
+        if any(n.startswith("the solver reported dual bound") for n in res.notes):
+            # the solver's last word was below a bound it reported during the run (seen with CBC stopped
+            # at its limit in the root): the trace keeps the best heard, the result the final, and a note
+            assert res.bound <= res.trace[-1].bound
+        else:
+            assert res.trace[-1].bound == pytest.approx(res.bound, rel=1e-9)
 
 
 TODAY: dict = {}
