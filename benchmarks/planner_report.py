@@ -17,14 +17,13 @@ proven P2 optima (stage MILP at zero gap) of the same assignment.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from benchmarks.report import PROVEN_GAP, load_results, md_table, script_main
+from benchmarks.report import PROVEN_GAP, load_results, md_table, row_json, script_main
 
 __all__ = ["planner_table", "set_means", "reference_table", "write_planner_report"]
 
@@ -35,15 +34,6 @@ def p1_labels(df: pd.DataFrame) -> list[str]:
     """The labels of the P1 planner's runs (method ``p1``), those of :data:`P1_LABELS` first."""
     labels = list(dict.fromkeys(df.loc[df["method"] == "p1", "label"])) if "method" in df else list(P1_LABELS)
     return sorted(labels, key=lambda label: (label not in P1_LABELS, label))
-
-
-def _extra(raw) -> dict:
-    if isinstance(raw, str) and raw:
-        try:
-            return json.loads(raw)
-        except ValueError:
-            return {}
-    return raw if isinstance(raw, dict) else {}
 
 
 def planner_table(df: pd.DataFrame) -> pd.DataFrame:
@@ -64,7 +54,7 @@ def planner_table(df: pd.DataFrame) -> pd.DataFrame:
         base[f"{label}_change"] = (base[label] - base["pmtp"]) / base["pmtp"]
         base[f"{label}_wall_s"] = base["instance"].map(d["wall_s"])
         base[f"{label}_load"] = base["instance"].map(d["load_1m"]) if "load_1m" in d else np.nan
-        extras = {k: _extra(v) for k, v in d["extra"].items()} if "extra" in d else {}
+        extras = {k: row_json(v) for k, v in d["extra"].items()} if "extra" in d else {}
         base[f"{label}_first_s"] = base["instance"].map(
             {k: (e.get("first_plan") or {}).get("wall_s") for k, e in extras.items()})
         base[f"{label}_first_T"] = base["instance"].map(

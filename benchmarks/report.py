@@ -106,16 +106,36 @@ def _per_instance(df: pd.DataFrame, label: str) -> pd.DataFrame:
 REGION_STAGE_PLANNERS = ("pmtp", "cstp", "refine")
 
 
+def row_json(raw) -> dict:
+    """A row's JSON column (``settings``, ``options``, ``extra``) as a mapping; ``{}`` where it is missing or
+    not a JSON object."""
+    if not isinstance(raw, str) or not raw:
+        return {}
+    try:
+        value = json.loads(raw)
+    except ValueError:
+        return {}
+    return value if isinstance(value, dict) else {}
+
+
+def row_setting(row, name: str):
+    """Option ``name`` of a row as it ran: its recorded ``settings``, else the config's ``options``."""
+    for col in ("settings", "options"):
+        value = row_json(row.get(col)).get(name)
+        if value is not None:
+            return value
+    return None
+
+
 def _assignment(df: pd.DataFrame, label: str) -> str:
     """``region`` or ``joint``: the assignment a label ran with (its recorded settings, else its options)."""
     d = df[df["label"] == label]
     for col in ("settings", "options"):
         if col in d:
             for raw in d[col].dropna():
-                try:
-                    return json.loads(raw).get("assignment", "region")
-                except (TypeError, ValueError):
-                    continue
+                value = row_json(raw)
+                if value:
+                    return value.get("assignment", "region")
     return "region"
 
 

@@ -30,14 +30,13 @@ those of the first folder.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from benchmarks.report import fmt, load_results, md_table, script_main
+from benchmarks.report import fmt, load_results, md_table, row_json, row_setting, script_main
 from seamless.method import PROBLEMS, bound_holds_for, plan_counts_for
 
 __all__ = ["row_problems", "problem_intervals", "excess", "prices", "interval_means", "ingredients", "bound_sets",
@@ -47,16 +46,8 @@ STAGE_PLANNERS = ("pmtp", "cstp", "refine")  # their plans are region stage plan
 
 
 def _assignment(r) -> str:
-    for col in ("settings", "options"):
-        raw = r.get(col)
-        if isinstance(raw, str):
-            try:
-                a = json.loads(raw).get("assignment")
-            except (TypeError, ValueError):
-                a = None
-            if a in ("region", "joint"):
-                return a
-    return "region"
+    a = row_setting(r, "assignment")
+    return a if a in ("region", "joint") else "region"
 
 
 def row_problems(r) -> tuple[str | None, str | None]:
@@ -146,9 +137,7 @@ def ingredients(df: pd.DataFrame) -> pd.DataFrame:
     how many proved a value, its mean value and wall time, and on how many it was the largest (the bound)."""
     rows = []
     for _, r in df[df["method"] == "problem-bound"].iterrows():
-        raw = r.get("extra")
-        e = json.loads(raw) if isinstance(raw, str) and raw else {}
-        parts = e.get("parts") or []
+        parts = row_json(r.get("extra")).get("parts") or []
         proven = [p["value"] for p in parts if p.get("proven") and p.get("value") is not None]
         top = max(proven) if proven else None
         for p in parts:
@@ -168,11 +157,7 @@ def bound_sets(df: pd.DataFrame) -> dict[str, set]:
     """Per problem: the instances with a ``problem-bound`` row for it or a wider problem (certified or not)."""
     out: dict[str, set] = {P: set() for P in PROBLEMS}
     for _, r in df[df["method"] == "problem-bound"].iterrows():
-        asked = None
-        for col in ("settings", "options"):
-            raw = r.get(col)
-            if isinstance(raw, str) and raw:
-                asked = json.loads(raw).get("problem") or asked
+        asked = row_setting(r, "problem")
         for P in PROBLEMS:
             if isinstance(asked, str) and bound_holds_for(asked, P):
                 out[P].add(r["instance"])
